@@ -69,17 +69,20 @@ def clip_polygon(subject: Array, clip: Array) -> Array:
         if len(out) == 0:
             break
         a, b = clip[i], clip[(i + 1) % k]
-        inp = out
+        side = (b[0] - a[0]) * (out[:, 1] - a[1]) - (b[1] - a[1]) * (out[:, 0] - a[0])
+        if np.all(side >= 0):
+            continue
+        if np.all(side < 0):
+            return np.zeros((0, 2))
         res: list[Array] = []
-        n = len(inp)
+        n = len(out)
         for j in range(n):
-            p, q = inp[j], inp[(j + 1) % n]
-            sp, sq = _cross(a, b, p), _cross(a, b, q)
+            p, q = out[j], out[(j + 1) % n]
+            sp, sq = side[j], side[(j + 1) % n]
             if sp >= 0:
                 res.append(p)
             if (sp >= 0) != (sq >= 0):
-                t = sp / (sp - sq)
-                res.append(p + t * (q - p))
+                res.append(p + (sp / (sp - sq)) * (q - p))
         out = np.array(res).reshape(-1, 2)
     return out
 

@@ -95,7 +95,11 @@ class SceneWriter:
 
     def write(self, scene: Scene) -> None:
         """Write one scene as one line and flush it."""
-        self._f.write(dumps_scene(scene) + "\n")
+        self.write_line(dumps_scene(scene))
+
+    def write_line(self, line: str) -> None:
+        """Write one already serialised scene (see :func:`dumps_scene`) and flush it."""
+        self._f.write(line + "\n")
         self._f.flush()
         self.count += 1
 

@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 
 from scenegen.shapes import SHAPE_KINDS, Ball, Box, Cylinder, Shape, Tray
 from scenegen.tolerance import tol
-from scenegen.transforms import quat_to_matrix
 
 __all__ = ["DEFAULT_TABLE_EXTENTS", "Query", "Scene", "SceneFormatError", "SceneObject", "Table"]
 
@@ -140,7 +139,13 @@ class SceneObject:
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", np.asarray(self.position, dtype=np.float64))
         q = np.asarray(self.quaternion, dtype=np.float64)
-        object.__setattr__(self, "quaternion", q / np.linalg.norm(q))
+        n = float(np.linalg.norm(q))
+        if abs(n - 1.0) > 1e-12:  # re-normalising a unit quaternion could change its last bit
+            q = q / n
+        object.__setattr__(self, "quaternion", q)
+        # poses are immutable: cache the rotation and the world bounding box half extents
+        object.__setattr__(self, "_rot", _quat_matrix(q))
+        object.__setattr__(self, "_half", None)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, SceneObject):
@@ -163,8 +168,8 @@ class SceneObject:
 
     @property
     def rotation(self) -> NDArray[np.float64]:
-        """Rotation matrix local -> world, shape ``3 x 3``."""
-        return quat_to_matrix(self.quaternion)
+        """Rotation matrix local -> world, shape ``3 x 3`` (a read-only view)."""
+        return self._rot  # type: ignore[attr-defined,no-any-return]
 
     @property
     def mass(self) -> float:
@@ -186,14 +191,20 @@ class SceneObject:
 
     def world_half_extents(self) -> NDArray[np.float64]:
         """Half extents of the world-axis-aligned bounding box, shape ``3``."""
+        cached = self._half  # type: ignore[attr-defined]
+        if cached is not None:
+            return cached  # type: ignore[no-any-return]
         if isinstance(self.shape, Ball):
-            return np.full(3, self.shape.radius)
-        r = self.rotation
-        if isinstance(self.shape, Cylinder):
-            a = r[:, 2]
+            h = np.full(3, self.shape.radius)
+        elif isinstance(self.shape, Cylinder):
+            a = self.rotation[:, 2]
             radial = self.shape.radius * np.sqrt(np.clip(1.0 - a * a, 0.0, 1.0))
-            return radial + 0.5 * self.shape.height * np.abs(a)
-        return np.abs(r) @ self.shape.half_extents()
+            h = radial + 0.5 * self.shape.height * np.abs(a)
+        else:
+            h = np.abs(self.rotation) @ self.shape.half_extents()
+        h.setflags(write=False)
+        object.__setattr__(self, "_half", h)
+        return h
 
     def aabb(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World-axis-aligned bounding box ``(lower, upper)``, each shape ``3``."""
@@ -450,10 +461,24 @@ class Scene:
         return cls(objects, table, query, extra)
 
 
+def _quat_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation matrix of one unit quaternion (scalar fast path of ``quat_to_matrix``)."""
+    w, x, y, z = (float(v) for v in q)
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    r.setflags(write=False)
+    return r
+
+
 # -------------------------------------------------------------------- validation helpers
 def _require(d: Mapping[str, Any], key: str, where: str | None) -> Any:
     if key not in d:
-        raise SceneFormatError(f"missing required key '{key}'", where)
+        raise SceneFormatError(f"missing required key '{key}'", _field(where, key))
     return d[key]
 
 
@@ -464,7 +489,10 @@ def _field(where: str | None, key: str) -> str:
 def _number(v: Any, field: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SceneFormatError(f"must be a number, got {v!r}", field)
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise SceneFormatError(f"number too large: {v!r}", field) from None
     if not math.isfinite(x):
         raise SceneFormatError(f"must be finite, got {v!r}", field)
     return x

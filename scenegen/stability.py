@@ -70,6 +70,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+DISC_SIDES = 16
+"""A cylinder's end face is this regular polygon, inscribed (conservative by 2% of the radius)."""
 TABLE = "table"
 """The name under which the table appears among supports."""
 
@@ -191,7 +193,7 @@ def _footprint(obj: SceneObject, mode: RestMode) -> tuple[float, Array]:
         a = r[:, 2]
         if mode is RestMode.FLAT:
             end = obj.position - np.sign(a[2]) * 0.5 * s.height * a
-            return obj.bottom_z(), regular_polygon(end[:2], s.radius)
+            return obj.bottom_z(), regular_polygon(end[:2], s.radius, DISC_SIDES)
         ends = np.stack([obj.position - 0.5 * s.height * a, obj.position + 0.5 * s.height * a])
         return obj.bottom_z(), ends[:, :2]
     corners = _corners(obj.position, r, s.half_extents())
@@ -219,7 +221,7 @@ def top_surfaces(obj: SceneObject) -> list[tuple[float, Array]]:
     if isinstance(s, Cylinder):
         a = r[:, 2]
         end = obj.position + np.sign(a[2]) * 0.5 * s.height * a
-        return [(obj.top_z(), regular_polygon(end[:2], s.radius))]
+        return [(obj.top_z(), regular_polygon(end[:2], s.radius, DISC_SIDES))]
     if isinstance(s, Tray):
         parts = s.boxes()
         out = []

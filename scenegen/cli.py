@@ -1,0 +1,191 @@
+"""The ``scenegen`` command: sample, check and render scene files.
+
+::
+
+    scenegen sample --task on -n 500 --seed 0 -o on.jsonl      # '-o -' writes to stdout
+    scenegen check on.jsonl [--physics]
+    scenegen render on.jsonl --index 3 -o scene.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import sys
+from collections.abc import Iterator, Sequence
+
+from scenegen.io import SceneWriter, iter_scenes
+from scenegen.scene import Scene, SceneFormatError
+
+__all__ = ["main"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from scenegen.samplers import TASKS
+
+    p = _Parser(prog="scenegen", description="Steady tabletop scenes: sample, check, render.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    s = sub.add_parser("sample", help="sample steady scenes for a symbol task")
+    s.add_argument("--task", required=True, choices=sorted(TASKS))
+    s.add_argument("-n", type=_positive_int, default=100, help="number of scenes (default 100)")
+    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("-o", "--output", default="-", help="output JSON-lines file, '-' = stdout")
+    s.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=1,
+        help="processes to sample with (the output is the same for any number)",
+    )
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    c = sub.add_parser("check", help="check the scenes of a file: penetration, steadiness, query")
+    c.add_argument("file")
+    c.add_argument("--physics", action="store_true", help="also settle each scene in MuJoCo")
+    c.add_argument("--json", action="store_true", help="one JSON record per line")
+    r = sub.add_parser("render", help="draw one scene of a file to a PNG")
+    r.add_argument("file")
+    r.add_argument("--index", type=_positive_int, default=0, help="0-based scene index")
+    r.add_argument("-o", "--output", required=True, help="PNG file")
+    r.add_argument("--elev", type=float, default=25.0)
+    r.add_argument("--azim", type=float, default=-60.0)
+    return p
+
+
+def _sample_one(args: tuple[str, int, int]) -> str:
+    from scenegen.io import dumps_scene
+    from scenegen.samplers import _stream, sample_scene
+
+    task, seed, i = args
+    return dumps_scene(sample_scene(task, _stream(seed, task, i)))
+
+
+def _sample_lines(task: str, n: int, seed: int, workers: int) -> Iterator[str]:
+    jobs = [(task, seed, i) for i in range(n)]
+    if workers <= 1:
+        yield from map(_sample_one, jobs)
+        return
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        yield from pool.imap(_sample_one, jobs, chunksize=16)
+
+
+def _cmd_sample(a: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    show = not a.quiet and a.n >= 200
+    with SceneWriter(a.output) as w:
+        lines = _sample_lines(a.task, a.n, a.seed, a.workers)
+        for line in tqdm(lines, total=a.n, disable=not show, unit="scene", file=sys.stderr):
+            w.write_line(line)
+    if a.output != "-":
+        print(f"wrote {a.n} {a.task} scenes to {a.output}", file=sys.stderr)
+    return 0
+
+
+def check_scene(scene: Scene, physics: bool = False) -> dict[str, object]:
+    """Everything ``scenegen check`` reports about one scene, as a JSON-able dict."""
+    from scenegen.collision import penetrations
+    from scenegen.oracles import OracleError, holds
+    from scenegen.stability import check_steady
+
+    rep = check_steady(scene)
+    out: dict[str, object] = {
+        "penetrations": [str(p) for p in penetrations(scene)],
+        "steady": rep.steady,
+        "issues": [str(i) for i in rep.issues],
+    }
+    if scene.query is not None:
+        try:
+            out["query"] = scene.query.atom()
+            out["holds"] = holds(scene.query.symbol, scene, *scene.query.args)
+        except OracleError as e:
+            out["holds"] = None
+            out["oracle_error"] = str(e)
+    if physics:
+        from scenegen.physics import settle
+
+        s = settle(scene)
+        out["physics_steady"] = s.steady()
+        out["moved"] = s.moved()
+        out["max_translation_mm"] = round(1000 * s.max_translation, 3)
+        out["max_rotation_deg"] = round(float(s.max_rotation) * 57.29577951308232, 3)
+    return out
+
+
+def _cmd_check(a: argparse.Namespace) -> int:
+    bad = total = 0
+    for i, scene in enumerate(iter_scenes(a.file)):
+        total += 1
+        r = check_scene(scene, a.physics)
+        ok = r["steady"] and not r["penetrations"] and r.get("physics_steady", True)
+        bad += not ok
+        if a.json:
+            print(json.dumps({"line": i + 1, **r}))
+            continue
+        parts = [f"line {i + 1}:", "steady" if r["steady"] else "NOT STEADY"]
+        if "query" in r:
+            parts.append(f"{r['query']}={r.get('holds')}")
+        if a.physics:
+            parts.append(
+                f"physics={'steady' if r['physics_steady'] else 'MOVED ' + ','.join(r['moved'])}"
+                f" (max {r['max_translation_mm']} mm, {r['max_rotation_deg']} deg)"
+            )
+        print(" ".join(parts))
+        for msg in r["issues"]:
+            print(f"    {msg}")
+    print(f"{total} scenes, {total - bad} ok, {bad} with problems", file=sys.stderr)
+    return 1 if bad else 0
+
+
+def _cmd_render(a: argparse.Namespace) -> int:
+    from scenegen.render import render_scene
+
+    count = 0
+    for i, scene in enumerate(iter_scenes(a.file)):
+        count += 1
+        if i == a.index:
+            hl = scene.query.args if scene.query else ()
+            render_scene(scene, a.output, elev=a.elev, azim=a.azim, highlight=hl)
+            print(f"wrote {a.output}", file=sys.stderr)
+            return 0
+    print(
+        f"scenegen: error: --index {a.index}: {a.file} has only {count} scenes",
+        file=sys.stderr,
+    )
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``scenegen`` command line; returns the exit status."""
+    a = _parser().parse_args(argv)
+    try:
+        return {"sample": _cmd_sample, "check": _cmd_check, "render": _cmd_render}[a.command](a)
+    except SceneFormatError as e:
+        print(f"scenegen: error: {e}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as e:
+        print(f"scenegen: error: no such file: {e.filename}", file=sys.stderr)
+        return 2
+    except ImportError as e:
+        print(f"scenegen: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
