@@ -42,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="scenegen", description="Steady tabletop scenes: sample, check, render.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("sample", help="sample steady scenes for a symbol task")
-    s.add_argument("--task", required=True, choices=sorted(TASKS))
+    s.add_argument("--task", default="on", choices=sorted(TASKS), help="default: on")
     s.add_argument("-n", type=_positive_int, default=100, help="number of scenes (default 100)")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     s.add_argument("-o", "--output", default="-", help="output JSON-lines file, '-' = stdout")

@@ -82,12 +82,30 @@ class FCLBackend:
             return float(d), np.array(res.nearest_points[0]), np.array(res.nearest_points[1])
         cres = fcl.CollisionResult()
         fcl.collide(pa, pb, self._creq, cres)
-        if not cres.contacts:  # touching within FCL's own tolerance
-            p = np.array(res.nearest_points[0])
-            return 0.0, p, p
+        if not cres.contacts:  # touching exactly: no depth, and no valid nearest points
+            return 0.0, *self._touch_point(pa, pb)
         c = max(cres.contacts, key=lambda c: abs(c.penetration_depth))
         p = np.array(c.pos)
         return -abs(float(c.penetration_depth)), p, p
+
+    def _touch_point(
+        self, pa: fcl.CollisionObject, pb: fcl.CollisionObject
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Contact point of two exactly touching parts: pull them a hair apart and measure."""
+        t = np.array(pb.getTranslation())
+        u = t - np.array(pa.getTranslation())
+        u = u / max(float(np.linalg.norm(u)), 1e-12)
+        try:
+            for step in (1e-6, 1e-5, 1e-4):
+                pb.setTranslation(t + step * u)
+                res = fcl.DistanceResult()
+                if fcl.distance(pa, pb, self._dreq, res) > 0:
+                    p = 0.5 * (np.array(res.nearest_points[0]) + np.array(res.nearest_points[1]))
+                    return p, p
+        finally:
+            pb.setTranslation(t)
+        p = 0.5 * (np.array(pa.getTranslation()) + t)
+        return p, p
 
     def nearest_points(
         self, a: SceneObject, b: SceneObject

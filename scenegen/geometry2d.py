@@ -36,7 +36,12 @@ def convex_hull(points: Array, eps: float = 1e-12) -> Array:
         Hull vertices, shape ``M x 2``: ``M = 1`` for a single point, ``M = 2`` for collinear
         points (the segment's ends), ``M >= 3`` otherwise. ``N = 0`` gives ``0 x 2``.
     """
-    pts = np.unique(np.asarray(points, dtype=np.float64).reshape(-1, 2), axis=0)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts):
+        pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+        keep = np.ones(len(pts), dtype=bool)
+        keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
+        pts = pts[keep]
     if len(pts) <= 1:
         return pts
     lower: list[Array] = []

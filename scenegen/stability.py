@@ -147,10 +147,14 @@ def _corners(center: Array, rot: Array, half: Array) -> Array:
 
 
 def _box_face(corners: Array, top: bool) -> tuple[float, Array]:
+    """Height and counter-clockwise xy polygon of the top (or bottom) face of a flat box."""
     z = corners[:, 2]
     idx = np.argsort(-z if top else z, kind="stable")[:4]
     face = corners[idx]
-    return float(face[:, 2].max() if top else face[:, 2].min()), convex_hull(face[:, :2])
+    xy = face[:, :2]
+    c = xy.mean(axis=0)
+    order = np.argsort(np.arctan2(xy[:, 1] - c[1], xy[:, 0] - c[0]), kind="stable")
+    return float(face[:, 2].max() if top else face[:, 2].min()), xy[order]
 
 
 def rest_mode(obj: SceneObject) -> RestMode:
@@ -491,7 +495,8 @@ def _check_lean(
     ok_walls = [
         (j, p)
         for j, p in walls
-        if float((p[:2] - edge[0]) @ d) > 0 and p[2] <= scene.objects[j].top_z() - tol.lean_margin
+        if float((p[:2] - edge[0]) @ d) > 0
+        and tol.lean_margin < p[2] <= scene.objects[j].top_z() - tol.lean_margin
     ]
     if x < tol.lean_margin:
         issues.append(

@@ -18,8 +18,9 @@ from scenegen.samplers.placement import (
 )
 from scenegen.scene import SceneObject
 from scenegen.shapes import Ball, Box, Cylinder, Tray
+from scenegen.transforms import quat_to_matrix
 
-__all__ = ["fresh_objects", "random_rest", "scatter", "stack_on"]
+__all__ = ["can_carry", "fresh_objects", "random_rest", "rolls", "scatter", "stack_on"]
 
 
 def fresh_objects(
@@ -49,6 +50,15 @@ def can_carry(obj: SceneObject) -> bool:
         return True
     if isinstance(obj.shape, Cylinder):
         return abs(obj.rotation[2, 2]) > 0.999
+    return False
+
+
+def rolls(obj: SceneObject, quaternion: np.ndarray) -> bool:
+    """Whether the object would roll if nudged: a ball, or a cylinder lying on its side."""
+    if isinstance(obj.shape, Ball):
+        return True
+    if isinstance(obj.shape, Cylinder):
+        return abs(float(quat_to_matrix(quaternion)[2, 2])) < 0.5
     return False
 
 
@@ -82,6 +92,8 @@ def scatter(
     for obj in extras:
         q = random_rest(rng, obj)
         supports = [p for p in out if can_carry(p) and not isinstance(obj.shape, Tray)]
+        if rolls(obj, q):  # balls and lying cylinders go on supports that stand on the table
+            supports = [p for p in supports if p.bottom_z() < 1e-6]
         if supports and rng.random() < stack_prob:
             sup = supports[int(rng.integers(len(supports)))]
             _, _, half = top_center(sup)

@@ -74,8 +74,8 @@ def make_shape(rng: np.random.Generator, kind: str) -> Shape:
         e = np.round(u(0.04, 0.09, size=3), 4)
         return Box((float(e[0]), float(e[1]), float(e[2])))
     if kind == "long_box":
-        a, b = np.round(u(0.025, 0.04, size=2), 4)
-        return Box((float(a), float(b), round(u(0.14, 0.24), 4)))
+        a, b = np.round(u(0.018, 0.04, size=2), 4)
+        return Box((float(a), float(b), round(u(0.14, 0.26), 4)))
     if kind == "cylinder":
         return Cylinder(round(u(0.02, 0.04), 4), round(u(0.06, 0.2), 4))
     if kind == "tray":
@@ -168,13 +168,21 @@ def free_spot(
     Raises:
         Retry: If no free spot was found.
     """
+    probe = set_on(obj, quaternion, (0.0, 0.0), 0.0)
+    h = probe.world_half_extents()[:2]
+    room = ws.half - h
+    if np.any(room <= 0):
+        raise Retry
+    boxes = [p.aabb() for p in placed]
+    lo_p = np.array([b[0][:2] for b in boxes]).reshape(-1, 2)
+    hi_p = np.array([b[1][:2] for b in boxes]).reshape(-1, 2)
     for _ in range(tries):
-        xy = rng.uniform(-ws.half, ws.half)
-        cand = set_on(obj, quaternion, xy, 0.0)
-        if not ws.inside(cand):
-            continue
-        if all(_xy_gap(cand, p) >= clearance for p in placed):
-            return cand
+        xy = rng.uniform(-room, room)
+        if len(boxes):
+            gap = np.max(np.maximum(lo_p - (xy + h), (xy - h) - hi_p), axis=1)
+            if np.any(gap < clearance):
+                continue
+        return probe.moved(np.array([xy[0], xy[1], probe.position[2]]))
     raise Retry
 
 

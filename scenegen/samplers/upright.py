@@ -55,7 +55,7 @@ def lean_angles(thickness: float, length: float, friction: float) -> tuple[float
     t = np.radians(np.linspace(0.5, 80.0, 800))
     x = 0.5 * length * np.sin(t) - 0.5 * thickness * np.cos(t)
     h = length * np.cos(t)
-    ok = (x >= tol.lean_margin + 0.002) & (x / h <= friction)
+    ok = (x >= tol.lean_margin + 0.001) & (x / h <= friction)
     if not ok.any():
         return math.nan, math.nan
     return float(t[ok].min()), float(t[ok].max())
@@ -112,7 +112,8 @@ def _lean(
     hi = min(hi, math.radians(40.0))
     if hi <= lo:
         raise Retry
-    tilt = rng.uniform(lo, hi) if rng.random() < 0.6 else rng.uniform(lo, min(hi, lo + 0.15))
+    # half the leans within 6 degrees of the smallest tilt: the oracle's 10 degrees lies there
+    tilt = rng.uniform(lo, hi) if rng.random() < 0.5 else rng.uniform(lo, min(hi, lo + 0.1))
     pos, q, wall_x = lean_pose(box, tilt, edge_axis)
     need_h = box.extents[long_ax] * math.cos(tilt) + 0.02
     if wall is None:
@@ -184,7 +185,7 @@ def sample_upright(
     table = table or Table()
     ws = Workspace(table)
     if objects is None:
-        kind = "long_box" if rng.random() < 0.6 else "cylinder"
+        kind = "long_box" if rng.random() < 0.7 else "cylinder"
         n_extra = int(rng.integers(0, 4))
         extra_kinds = [str(k) for k in rng.choice(["box", "ball", "cylinder"], size=n_extra)]
         objs = fresh_objects(rng, [kind, *extra_kinds])
@@ -198,7 +199,7 @@ def sample_upright(
     shape = x.shape
     assert isinstance(shape, (Box, Cylinder))
     long_ax = _long_axis(shape)
-    mode = rng.choice(["stand", "lean", "lie"], p=[0.35, 0.4, 0.25])
+    mode = rng.choice(["stand", "lean", "lie"], p=[0.3, 0.5, 0.2])
     placed: list[SceneObject]
     if mode == "lean" and isinstance(shape, Box):
         walls = [o for o in rest if isinstance(o.shape, Box)]
