@@ -349,9 +349,11 @@ def check_steady(scene: Scene, backend: CollisionBackend | None = None) -> Stead
                 if surfaces[j]:
                     continue
                 # s carries nothing: is o resting on it from above?
-                if p_s[2] < o.com[2] and (
-                    n_s[2] >= 0.5
-                    or (modes[s.name] in (RestMode.LEAN, RestMode.TILTED) and p_s[2] > s.com[2])
+                # balls and lying cylinders have reliable normals; for a leaning or tilted s
+                # only a contact at the very bottom of o means o rests on it
+                tipped = modes[s.name] in (RestMode.LEAN, RestMode.TILTED)
+                if (tipped and p_s[2] > s.com[2] and p_s[2] <= o.bottom_z() + tol.on_touch) or (
+                    not tipped and n_s[2] >= 0.5 and p_s[2] < o.com[2]
                 ):
                     supports[o.name].append(s.name)
                     carried_by[i].append(j)
