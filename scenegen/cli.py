@@ -53,6 +53,12 @@ def _parser() -> argparse.ArgumentParser:
         help="processes to sample with (the output is the same for any number)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument(
+        "--objects",
+        metavar="FILE[:INDEX]",
+        default=None,
+        help="re-arrange exactly the objects of scene INDEX (default 0) of FILE",
+    )
     c = sub.add_parser("check", help="check the scenes of a file: penetration, steadiness, query")
     c.add_argument("file")
     c.add_argument("--physics", action="store_true", help="also settle each scene in MuJoCo")
@@ -66,16 +72,32 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _sample_one(args: tuple[str, int, int]) -> str:
+def _sample_one(args: tuple[str, int, int, Scene | None]) -> str:
     from scenegen.io import dumps_scene
     from scenegen.samplers import _stream, sample_scene
 
-    task, seed, i = args
-    return dumps_scene(sample_scene(task, _stream(seed, task, i)))
+    task, seed, i, base = args
+    objects = base.objects if base is not None else None
+    table = base.table if base is not None else None
+    return dumps_scene(sample_scene(task, _stream(seed, task, i), table, objects))
 
 
-def _sample_lines(task: str, n: int, seed: int, workers: int) -> Iterator[str]:
-    jobs = [(task, seed, i) for i in range(n)]
+def _base_scene(spec: str) -> Scene:
+    path, _, idx = spec.rpartition(":") if ":" in spec else (spec, "", "0")
+    try:
+        index = int(idx)
+    except ValueError:
+        raise SceneFormatError(f"--objects: scene index must be a number, got {idx!r}") from None
+    for i, scene in enumerate(iter_scenes(path)):
+        if i == index:
+            return scene
+    raise SceneFormatError(f"--objects: {path} has no scene with index {index}")
+
+
+def _sample_lines(
+    task: str, n: int, seed: int, workers: int, base: Scene | None = None
+) -> Iterator[str]:
+    jobs = [(task, seed, i, base) for i in range(n)]
     if workers <= 1:
         yield from map(_sample_one, jobs)
         return
@@ -87,8 +109,13 @@ def _cmd_sample(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     show = not a.quiet and a.n >= 200
+    base = _base_scene(a.objects) if a.objects else None
+    if base is not None:  # fail early, with the sampler's reason, before writing anything
+        from scenegen.samplers import _stream, sample_scene
+
+        sample_scene(a.task, _stream(a.seed, a.task, 0), base.table, base.objects)
     with SceneWriter(a.output) as w:
-        lines = _sample_lines(a.task, a.n, a.seed, a.workers)
+        lines = _sample_lines(a.task, a.n, a.seed, a.workers, base)
         for line in tqdm(lines, total=a.n, disable=not show, unit="scene", file=sys.stderr):
             w.write_line(line)
     if a.output != "-":
@@ -179,6 +206,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except FileNotFoundError as e:
         print(f"scenegen: error: no such file: {e.filename}", file=sys.stderr)
+        return 2
+    except ValueError as e:  # a sampler that cannot use the given objects
+        print(f"scenegen: error: {e}", file=sys.stderr)
         return 2
     except ImportError as e:
         print(f"scenegen: error: {e}", file=sys.stderr)

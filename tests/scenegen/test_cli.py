@@ -113,3 +113,27 @@ def test_bad_file_names_file_line_and_field(tmp_path):
     r = run("check", str(f))
     assert r.returncode == 2
     assert str(f) in r.stderr and "line 2" in r.stderr and "objects[0].radius" in r.stderr
+
+
+def test_sample_rearranges_the_objects_of_a_given_scene(tmp_path):
+    base = tmp_path / "base.jsonl"
+    main(["sample", "--task", "inside", "-n", "2", "--seed", "4", "-o", str(base)])
+    ref = load_scenes(base)[1]
+    out = tmp_path / "on.jsonl"
+    spec = f"{base}:1"
+    assert main(["sample", "--task", "close", "-n", "4", "--objects", spec, "-o", str(out)]) == 0
+    for s in load_scenes(out):
+        assert sorted(s.names) == sorted(ref.names)
+        assert all(s[n].shape == ref[n].shape for n in s.names)
+
+
+def test_sample_refuses_objects_that_cannot_make_the_task(tmp_path):
+    f = tmp_path / "balls.jsonl"
+    ball = {"name": "s1", "shape": "ball", "radius": 0.03, "position": [0, 0, 0.03]}
+    f.write_text(json.dumps({"objects": [ball]}) + "\n")
+    out = tmp_path / "out.jsonl"
+    r = run("sample", "--task", "upright", "-n", "3", "--objects", str(f), "-o", str(out))
+    assert r.returncode == 2 and "no object with a main axis" in r.stderr.strip().splitlines()[-1]
+    assert not out.exists()  # nothing half-written
+    r = run("sample", "--task", "upright", "--objects", f"{f}:3", "-o", str(out))
+    assert r.returncode == 2 and "no scene with index 3" in r.stderr
