@@ -146,15 +146,23 @@ def _corners(center: Array, rot: Array, half: Array) -> Array:
     return center + (s * half) @ rot.T
 
 
-def _box_face(corners: Array, top: bool) -> tuple[float, Array]:
+_FACE_SIGNS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+
+def _flat_face(center: Array, rot: Array, half: Array, top: bool) -> tuple[float, Array]:
     """Height and counter-clockwise xy polygon of the top (or bottom) face of a flat box."""
-    z = corners[:, 2]
-    idx = np.argsort(-z if top else z, kind="stable")[:4]
-    face = corners[idx]
-    xy = face[:, :2]
-    c = xy.mean(axis=0)
-    order = np.argsort(np.arctan2(xy[:, 1] - c[1], xy[:, 0] - c[0]), kind="stable")
-    return float(face[:, 2].max() if top else face[:, 2].min()), xy[order]
+    k = int(np.argmax(np.abs(rot[2, :])))
+    i, j = (a for a in range(3) if a != k)
+    up = 1.0 if (rot[2, k] > 0) == top else -1.0
+    c = center + up * half[k] * rot[:, k]
+    e = np.stack([half[i] * rot[:, i], half[j] * rot[:, j]])  # 2 x 3
+    pts = c + _FACE_SIGNS @ e  # 4 x 3
+    xy = pts[:, :2]
+    d1, d2 = xy[1] - xy[0], xy[2] - xy[1]
+    if d1[0] * d2[1] - d1[1] * d2[0] < 0:
+        xy = xy[::-1]
+    z = pts[:, 2]
+    return float(z.max() if top else z.min()), np.ascontiguousarray(xy)
 
 
 def rest_mode(obj: SceneObject) -> RestMode:
@@ -204,7 +212,7 @@ def _footprint(obj: SceneObject, mode: RestMode) -> tuple[float, Array]:
     if mode is RestMode.LEAN:
         idx = np.argsort(corners[:, 2], kind="stable")[:2]
         return float(corners[idx, 2].min()), corners[idx, :2]
-    return _box_face(corners, top=False)
+    return _flat_face(obj.position, r, s.half_extents(), top=False)
 
 
 def top_surfaces(obj: SceneObject) -> list[tuple[float, Array]]:
@@ -232,12 +240,12 @@ def top_surfaces(obj: SceneObject) -> list[tuple[float, Array]]:
         floor_c, floor_e = parts[0]
         inner = np.array([0.5 * floor_e[0] - s.wall, 0.5 * floor_e[1] - s.wall, 0.5 * floor_e[2]])
         c = obj.position + r @ floor_c
-        z, poly = _box_face(_corners(c, r, inner), top=True)
+        z, poly = _flat_face(c, r, inner, top=True)
         out.append((z, poly))
         for pc, pe in parts[1:]:
-            out.append(_box_face(_corners(obj.position + r @ pc, r, 0.5 * pe), top=True))
+            out.append(_flat_face(obj.position + r @ pc, r, 0.5 * pe, top=True))
         return out
-    return [_box_face(_corners(obj.position, r, s.half_extents()), top=True)]
+    return [_flat_face(obj.position, r, s.half_extents(), top=True)]
 
 
 def _table_surface(table: Table) -> tuple[float, Array]:
@@ -293,7 +301,7 @@ def check_steady(scene: Scene, backend: CollisionBackend | None = None) -> Stead
     modes = {o.name: rest_mode(o) for o in objs}
     surfaces = [top_surfaces(o) for o in objs]
     feet = [_footprint(o, modes[o.name]) for o in objs]
-    aabbs = [o.aabb() for o in objs]
+    aabbs = [tuple(map(tuple, o.aabb())) for o in objs]
     table_z, table_poly = _table_surface(scene.table)
 
     supports: dict[str, list[str]] = {o.name: [] for o in objs}
@@ -324,7 +332,10 @@ def check_steady(scene: Scene, backend: CollisionBackend | None = None) -> Stead
             if j == i:
                 continue
             lo_j, hi_j = aabbs[j]
-            if np.any(lo_j - hi_i > tol.contact) or np.any(lo_i - hi_j > tol.contact):
+            c = tol.contact
+            if any(a - b > c for a, b in zip(lo_j, hi_i, strict=True)) or any(
+                a - b > c for a, b in zip(lo_i, hi_j, strict=True)
+            ):
                 continue
             # resting on a flat top surface of s
             on_s = False

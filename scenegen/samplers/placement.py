@@ -13,7 +13,7 @@ import numpy as np
 
 from scenegen.scene import Scene, SceneObject, Table
 from scenegen.shapes import Ball, Box, Cylinder, Shape, Tray
-from scenegen.transforms import quat_from_axis_angle, quat_multiply, quat_to_matrix
+from scenegen.transforms import quat_from_axis_angle, quat_to_matrix
 
 __all__ = [
     "COLORS",
@@ -125,7 +125,11 @@ def rest_quaternion(rng: np.random.Generator, axis_up: int, sign: int | None = N
     """
     if sign is None:
         sign = 1 if rng.random() < 0.5 else -1
-    return quat_multiply(yaw(rng.uniform(-math.pi, math.pi)), _FACE_UP[(axis_up, sign)])
+    half = 0.5 * float(rng.uniform(-math.pi, math.pi))
+    cw, sz = math.cos(half), math.sin(half)
+    w, x, y, z = (float(v) for v in _FACE_UP[(axis_up, sign)])
+    # (cw, 0, 0, sz) * (w, x, y, z), written out: this runs for every object placed
+    return np.array([cw * w - sz * z, cw * x - sz * y, cw * y + sz * x, cw * z + sz * w])
 
 
 def set_on(obj: SceneObject, quaternion: np.ndarray, xy: Sequence[float], z: float) -> SceneObject:
