@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing
 import sys
 from collections.abc import Iterator, Sequence
@@ -149,7 +150,15 @@ def check_scene(scene: Scene, physics: bool = False) -> dict[str, object]:
         out["physics_steady"] = s.steady()
         out["moved"] = s.moved()
         out["max_translation_mm"] = round(1000 * s.max_translation, 3)
-        out["max_rotation_deg"] = round(float(s.max_rotation) * 57.29577951308232, 3)
+        out["max_rotation_deg"] = round(math.degrees(float(s.max_rotation)), 3)
+        out["initial_penetration_mm"] = round(1000 * s.initial_penetration, 3)
+        out["motions"] = {
+            m.name: {
+                "translation_mm": round(1000 * m.translation, 3),
+                "rotation_deg": round(math.degrees(m.rotation), 3),
+            }
+            for m in s.motions
+        }
     return out
 
 

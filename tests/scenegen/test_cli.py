@@ -76,6 +76,11 @@ def test_check_with_physics(tmp_path, capsys):
     capsys.readouterr()
     assert main(["check", str(out), "--physics"]) == 0
     assert capsys.readouterr().out.count("physics=steady") == 3
+    assert main(["check", str(out), "--physics", "--json"]) == 0
+    recs = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    for r, s in zip(recs, load_scenes(out), strict=True):
+        assert r["physics_steady"] and set(r["motions"]) == set(s.names)
+        assert all(m["translation_mm"] < 10 for m in r["motions"].values())
 
 
 def test_render_writes_a_png(tmp_path):
