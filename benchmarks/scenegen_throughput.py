@@ -110,7 +110,7 @@ def _have_mujoco() -> str | None:
 
 def bench_task(task: str, n: int, seed: int, physics_n: int, workers: int) -> dict[str, Any]:
     # warm up (imports, FCL objects, caches) on another seed so the timed run starts warm
-    sample_scene(task, samplers._stream(seed + 1, task, 0))
+    sample_scene(task, samplers.scene_rng(seed + 1, task, 0))
 
     with DrawCounter(task) as counter:
         t0 = time.perf_counter()

@@ -75,12 +75,12 @@ def _parser() -> argparse.ArgumentParser:
 
 def _sample_one(args: tuple[str, int, int, Scene | None]) -> str:
     from scenegen.io import dumps_scene
-    from scenegen.samplers import _stream, sample_scene
+    from scenegen.samplers import sample_scene, scene_rng
 
     task, seed, i, base = args
     objects = base.objects if base is not None else None
     table = base.table if base is not None else None
-    return dumps_scene(sample_scene(task, _stream(seed, task, i), table, objects))
+    return dumps_scene(sample_scene(task, scene_rng(seed, task, i), table, objects))
 
 
 def _base_scene(spec: str) -> Scene:
@@ -112,9 +112,9 @@ def _cmd_sample(a: argparse.Namespace) -> int:
     show = not a.quiet and a.n >= 200
     base = _base_scene(a.objects) if a.objects else None
     if base is not None:  # fail early, with the sampler's reason, before writing anything
-        from scenegen.samplers import _stream, sample_scene
+        from scenegen.samplers import sample_scene, scene_rng
 
-        sample_scene(a.task, _stream(a.seed, a.task, 0), base.table, base.objects)
+        sample_scene(a.task, scene_rng(a.seed, a.task, 0), base.table, base.objects)
     with SceneWriter(a.output) as w:
         lines = _sample_lines(a.task, a.n, a.seed, a.workers, base)
         for line in tqdm(lines, total=a.n, disable=not show, unit="scene", file=sys.stderr):

@@ -28,7 +28,7 @@ from scenegen.samplers.upright import sample_upright
 from scenegen.scene import Scene, SceneObject, Table
 from scenegen.stability import check_steady
 
-__all__ = ["TASKS", "SamplerError", "sample_scene", "sample_scenes"]
+__all__ = ["TASKS", "SamplerError", "sample_scene", "sample_scenes", "scene_rng"]
 
 Sampler = Callable[[np.random.Generator, Table | None, Sequence[SceneObject] | None], Scene]
 
@@ -48,7 +48,12 @@ class SamplerError(RuntimeError):
     """A sampler found no steady scene within its budget of draws."""
 
 
-def _stream(seed: int, task: str, index: int) -> np.random.Generator:
+def scene_rng(seed: int, task: str, index: int) -> np.random.Generator:
+    """The random stream of scene ``index`` of a run with ``seed`` for ``task``.
+
+    ``SeedSequence([seed, crc32(task), index])`` with PCG64: the same on every machine, and
+    independent of how many scenes the run makes or how many processes make them.
+    """
     tag = zlib.crc32(task.encode())
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, tag, index])))
 
@@ -116,4 +121,4 @@ def sample_scenes(
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
     for i in range(n):
-        yield sample_scene(task, _stream(seed, task, i), table, objects)
+        yield sample_scene(task, scene_rng(seed, task, i), table, objects)

@@ -9,7 +9,7 @@ from scenegen import Ball, Scene, SceneObject
 from scenegen.collision import penetrations
 from scenegen.io import dumps_scene
 from scenegen.oracles import holds
-from scenegen.samplers import TASKS, SamplerError, _stream, sample_scene, sample_scenes
+from scenegen.samplers import TASKS, SamplerError, sample_scene, sample_scenes, scene_rng
 from scenegen.stability import check_steady
 
 SYMBOL_TASKS = ("upright", "on", "close", "inside")
@@ -96,7 +96,7 @@ def test_on_has_hard_cases():
 def test_fixed_objects_are_rearranged_exactly(task):
     base = next(sample_scenes(task, 1, seed=21))
     for i in range(5):
-        s = sample_scene(task, _stream(99, task, i), objects=base.objects)
+        s = sample_scene(task, scene_rng(99, task, i), objects=base.objects)
         assert sorted(s.names) == sorted(base.names)
         for o in s:
             b = base[o.name]
