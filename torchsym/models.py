@@ -1,0 +1,489 @@
+r"""Symbol classifiers: variational GP classifiers with a probit link (GPyTorch).
+
+A symbol's grounding is ``P(p(o) | s) = Phi(f(x_o))`` with ``f ~ GP(0, k)`` (eq. 1 with the
+probit link the paper uses to approximate the logistic). :class:`GPSymbolClassifier` is a
+GPyTorch :class:`~gpytorch.models.ApproximateGP` with a whitened
+:class:`~gpytorch.variational.VariationalStrategy` whose inducing points are the training
+inputs (exact for the handful of labels a teacher gives), a
+:class:`~gpytorch.likelihoods.BernoulliLikelihood`, and an ARD RBF kernel on standardised
+features.
+
+The variational posterior over the whitened inducing values is ``u ~ N(m, S)``; with
+``L = chol(K_ZZ)`` and ``W_x = L^{-1} K_Zx`` the latent posterior at any inputs is Gaussian,
+
+.. math::
+
+    E[f(x)] = W_x^T m, \qquad
+    \operatorname{Cov}[f(x), f(x')] = k(x, x') + W_x^T (S - I) W_{x'},
+
+which :meth:`GPSymbolClassifier.posterior`, :meth:`~GPSymbolClassifier.marginals` and
+:meth:`~GPSymbolClassifier.cross_covariance` evaluate directly (the same numbers GPyTorch's
+``model(x)`` gives in eval mode, without its mode flag). The predictive probability is
+``Phi(mu / sqrt(1 + s2))``.
+
+Batching: ``fit(X, y)`` with ``X`` of shape ``R x n x d`` and ``y`` of shape ``R x n`` fits
+``R`` independent classifiers at once (``batch_shape = (R,)``); inputs to the prediction
+methods are then ``R x N x d`` (or ``N x d``, shared by all ``R``). Unbatched, ``X`` is
+``n x d``.
+
+Hyperparameters are fixed by default (``learn_hyperparameters=False``): a teacher gives a
+few labels, from which lengthscales cannot be estimated reliably; on the standardised
+features of :mod:`torchsym.features` a lengthscale of 1 and an output scale of 4 put the
+probit in its useful range. ``learn_hyperparameters=True`` learns them jointly with the
+variational parameters under Gamma priors instead.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gpytorch
+import torch
+from gpytorch.distributions import MultivariateNormal
+from torch import Tensor
+
+__all__ = ["GPSymbolClassifier", "check_features", "check_labels"]
+
+
+def check_features(X: Tensor, name: str = "X", d: int | None = None) -> Tensor:
+    """Validate a feature tensor ``... x n x d``: finite, at least 2-D, width ``d``.
+
+    Raises:
+        ValueError: Naming the argument, with the shape found and expected.
+    """
+    if not isinstance(X, Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor, got {type(X).__name__}")
+    if X.dim() < 2:
+        raise ValueError(f"{name} must have shape (... x n x d), got {tuple(X.shape)}")
+    if d is not None and X.shape[-1] != d:
+        raise ValueError(
+            f"{name} has feature dimension {X.shape[-1]}, expected {d} (shape {tuple(X.shape)})"
+        )
+    if not torch.isfinite(X).all():
+        bad = (~torch.isfinite(X)).nonzero()[0].tolist()
+        raise ValueError(f"{name} contains NaN or inf (first at index {bad})")
+    return X
+
+
+def check_labels(y: Tensor, X: Tensor, name: str = "y") -> Tensor:
+    """Validate labels ``... x n`` in {0, 1} matching ``X`` (``... x n x d``).
+
+    Raises:
+        ValueError: Naming the argument.
+    """
+    if not isinstance(y, Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor, got {type(y).__name__}")
+    if y.shape != X.shape[:-1]:
+        raise ValueError(f"{name} has shape {tuple(y.shape)}, expected {tuple(X.shape[:-1])}")
+    if not ((y == 0) | (y == 1)).all():
+        vals = sorted({float(v) for v in y.flatten().tolist()} - {0.0, 1.0})[:5]
+        raise ValueError(f"{name} must contain only labels 0 and 1, found {vals}")
+    return y
+
+
+class _VariationalGP(gpytorch.models.ApproximateGP):
+    """The GPyTorch model behind :class:`GPSymbolClassifier` (training only)."""
+
+    def __init__(
+        self,
+        inducing: Tensor,
+        lengthscale: float,
+        outputscale: float,
+        learn: bool,
+        jitter: float,
+    ) -> None:
+        batch = inducing.shape[:-2]
+        n, d = inducing.shape[-2:]
+        dist = gpytorch.variational.CholeskyVariationalDistribution(n, batch_shape=batch)
+        strategy = gpytorch.variational.VariationalStrategy(
+            self, inducing, dist, learn_inducing_locations=False, jitter_val=jitter
+        )
+        super().__init__(strategy)
+        # q(u) starts at the whitened prior N(0, I), which is what GPyTorch would initialise it
+        # to on its first call; mark it initialised so that a later call (in any mode) does
+        # not reset parameters fitted by the fast path
+        strategy.variational_params_initialized.fill_(1)
+        self.mean_module = gpytorch.means.ZeroMean(batch_shape=batch)
+        if learn:
+            base = gpytorch.kernels.RBFKernel(
+                ard_num_dims=d,
+                batch_shape=batch,
+                lengthscale_prior=gpytorch.priors.GammaPrior(3.0, 3.0 / lengthscale),
+            )
+            self.covar_module = gpytorch.kernels.ScaleKernel(
+                base,
+                batch_shape=batch,
+                outputscale_prior=gpytorch.priors.GammaPrior(2.0, 2.0 / outputscale),
+            )
+        else:
+            base = gpytorch.kernels.RBFKernel(ard_num_dims=d, batch_shape=batch)
+            self.covar_module = gpytorch.kernels.ScaleKernel(base, batch_shape=batch)
+        self.covar_module.base_kernel.lengthscale = torch.as_tensor(lengthscale).to(inducing)
+        self.covar_module.outputscale = torch.as_tensor(outputscale).to(inducing)
+        if not learn:
+            for p in self.covar_module.parameters():
+                p.requires_grad_(False)
+
+    def forward(self, x: Tensor) -> MultivariateNormal:
+        return MultivariateNormal(self.mean_module(x), self.covar_module(x))
+
+
+class GPSymbolClassifier(torch.nn.Module):
+    """A probit variational GP classifier for one symbol (or ``R`` of them, batched).
+
+    Args:
+        lengthscale: RBF lengthscale, a number or one per feature dimension (standardised
+            units); the initial value when hyperparameters are learned.
+        outputscale: Prior variance of the latent function.
+        learn_hyperparameters: Learn lengthscales and output scale under Gamma priors
+            (centred on the values above) instead of keeping them fixed.
+        loc: Offset subtracted from the inputs before the kernel (default none), shape ``d``.
+        scale: Scale dividing the inputs before the kernel (default none), shape ``d``.
+        iterations: Optimiser steps per :meth:`fit`.
+        lr: Adam learning rate.
+        jitter: Added to the diagonal of ``K_ZZ`` before its Cholesky factor.
+
+    Example:
+        >>> import torch
+        >>> X = torch.tensor([[0.0], [0.2], [2.0], [2.2]], dtype=torch.float64)
+        >>> y = torch.tensor([1.0, 1.0, 0.0, 0.0], dtype=torch.float64)
+        >>> clf = GPSymbolClassifier().fit(X, y)
+        >>> p = clf.predict_proba(torch.tensor([[0.1], [2.1]], dtype=torch.float64))
+        >>> bool(p[0] > 0.5 > p[1])
+        True
+    """
+
+    chunk_size: int = 512
+    """Inputs per chunk in :meth:`marginals` (bounds memory; results do not depend on it)."""
+
+    def __init__(
+        self,
+        lengthscale: float | Tensor = 1.0,
+        outputscale: float = 4.0,
+        learn_hyperparameters: bool = False,
+        loc: Tensor | None = None,
+        scale: Tensor | None = None,
+        iterations: int = 150,
+        lr: float = 0.1,
+        jitter: float = 1e-6,
+    ) -> None:
+        super().__init__()
+        if outputscale <= 0:
+            raise ValueError(f"outputscale must be positive, got {outputscale}")
+        ls = torch.as_tensor(lengthscale, dtype=torch.float64)
+        if (ls <= 0).any():
+            raise ValueError(f"lengthscale must be positive, got {lengthscale}")
+        if iterations < 1:
+            raise ValueError(f"iterations must be >= 1, got {iterations}")
+        self.config: dict[str, Any] = {
+            "lengthscale": ls.tolist(),
+            "outputscale": float(outputscale),
+            "learn_hyperparameters": bool(learn_hyperparameters),
+            "iterations": int(iterations),
+            "lr": float(lr),
+            "jitter": float(jitter),
+        }
+        self.register_buffer("loc", None if loc is None else torch.as_tensor(loc))
+        self.register_buffer("scale", None if scale is None else torch.as_tensor(scale))
+        self.gp: _VariationalGP | None = None
+        self.likelihood = gpytorch.likelihoods.BernoulliLikelihood()
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def fitted(self) -> bool:
+        """Whether :meth:`fit` has run."""
+        return self.gp is not None
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """``(R,)`` for ``R`` batched classifiers, ``()`` for one."""
+        return self._gp().variational_strategy.inducing_points.shape[:-2]
+
+    @property
+    def dim(self) -> int:
+        """The feature dimension ``d`` (known after :meth:`fit`)."""
+        return int(self._gp().variational_strategy.inducing_points.shape[-1])
+
+    @property
+    def train_X(self) -> Tensor:  # noqa: N802 - the shape glossary's X
+        """Training inputs as given to :meth:`fit` (unstandardised), ``batch x n x d``."""
+        return self._train_X
+
+    @property
+    def train_y(self) -> Tensor:
+        """Training labels, ``batch x n``."""
+        return self._train_y
+
+    def _gp(self) -> _VariationalGP:
+        if self.gp is None:
+            raise RuntimeError("GPSymbolClassifier: call fit(X, y) first")
+        return self.gp
+
+    def _standardize(self, X: Tensor) -> Tensor:
+        if self.loc is not None:
+            X = X - self.loc.to(X)
+        if self.scale is not None:
+            X = X / self.scale.to(X)
+        return X
+
+    def clone_unfitted(self) -> GPSymbolClassifier:
+        """A new, unfitted classifier with the same settings."""
+        c = self.config
+        return GPSymbolClassifier(
+            torch.tensor(c["lengthscale"]),
+            c["outputscale"],
+            c["learn_hyperparameters"],
+            self.loc,
+            self.scale,
+            c["iterations"],
+            c["lr"],
+            c["jitter"],
+        )
+
+    # ----------------------------------------------------------------- fitting
+    def fit(self, X: Tensor, y: Tensor) -> GPSymbolClassifier:
+        """Fit to labelled situations.
+
+        Args:
+            X: Features, ``n x d`` or ``R x n x d`` (``R`` independent classifiers).
+            y: Labels in {0, 1}, ``n`` or ``R x n``.
+
+        Returns:
+            ``self``.
+
+        Raises:
+            ValueError: For non-finite features, wrong shapes or labels outside {0, 1}.
+        """
+        check_features(X, "X")
+        if X.shape[-2] < 1:
+            raise ValueError(f"X must hold at least one labelled situation, got {tuple(X.shape)}")
+        check_labels(y, X, "y")
+        if X.dim() > 3:
+            raise ValueError(f"X must be n x d or R x n x d, got {tuple(X.shape)}")
+        self._train_X = X.detach()
+        self._train_y = y.detach().to(X.dtype)
+        Z = self._standardize(self._train_X)
+        c = self.config
+        ls = torch.tensor(c["lengthscale"], dtype=Z.dtype, device=Z.device)
+        if ls.dim() == 1 and ls.numel() not in (1, Z.shape[-1]):
+            raise ValueError(
+                f"lengthscale has {ls.numel()} values, expected 1 or d = {Z.shape[-1]}"
+            )
+        self.gp = _VariationalGP(
+            Z, ls, c["outputscale"], c["learn_hyperparameters"], c["jitter"]
+        ).to(Z)
+        self._optimize()
+        self._cache = None
+        return self
+
+    def _optimize(self) -> None:
+        gp = self._gp()
+        Z = gp.variational_strategy.inducing_points
+        y = self._train_y
+        gp.train()
+        self.likelihood.train()
+        params = [p for p in gp.parameters() if p.requires_grad]
+        opt = torch.optim.Adam(params, lr=self.config["lr"])
+        if self.config["learn_hyperparameters"]:
+            mll = gpytorch.mlls.VariationalELBO(self.likelihood, gp, num_data=y.shape[-1])
+            objective = lambda: mll(gp(Z), y).sum()  # noqa: E731
+        else:
+            # fixed kernel: K_ZZ and its Cholesky factor are constants, so the ELBO is a cheap
+            # function of (m, chol S) alone; equal to GPyTorch's VariationalELBO (tested)
+            with torch.no_grad():
+                L = self._chol(Z)
+            objective = lambda: self.elbo_fixed(L, y).sum()  # noqa: E731
+        for _ in range(self.config["iterations"]):
+            opt.zero_grad(set_to_none=True)
+            loss = -objective()
+            loss.backward()
+            opt.step()
+        gp.eval()
+        self.likelihood.eval()
+
+    def _chol(self, Z: Tensor) -> Tensor:
+        kzz = self.kernel(Z, Z)
+        eye = torch.eye(kzz.shape[-1], dtype=kzz.dtype, device=kzz.device)
+        return torch.linalg.cholesky(kzz + self.config["jitter"] * eye)
+
+    def elbo_fixed(self, L: Tensor, y: Tensor) -> Tensor:
+        """The ELBO per data point, as GPyTorch's ``VariationalELBO`` computes it.
+
+        With inducing points at the training inputs and whitening, ``q(f) = N(L m, L S L^T)``
+        at the training inputs; the expected log-likelihood uses GPyTorch's Gauss–Hermite
+        quadrature of ``log Phi((2y - 1) f)`` and the KL term is that of ``N(m, S)`` from
+        ``N(0, I)``.
+
+        Args:
+            L: Cholesky factor of ``K_ZZ + jitter I``, ``batch x n x n``.
+            y: Labels, ``batch x n``.
+
+        Returns:
+            The ELBO divided by ``n``, shape ``batch``.
+        """
+        vd = self._gp().variational_strategy._variational_distribution
+        m = vd.variational_mean
+        C = torch.tril(vd.chol_variational_covar)
+        n = y.shape[-1]
+        mean = (L @ m.unsqueeze(-1)).squeeze(-1)
+        LC = L @ C
+        var = (LC * LC).sum(-1) + self.config["jitter"]
+        f = torch.distributions.Normal(mean, var.sqrt())
+        ell = self.likelihood.quadrature(lambda fs: self.likelihood.forward(fs).log_prob(y), f).sum(
+            -1
+        )
+        diag = torch.diagonal(C, dim1=-2, dim2=-1)
+        kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - n - 2 * diag.abs().log().sum(-1))
+        return (ell - kl) / n
+
+    def kernel(self, A: Tensor, B: Tensor) -> Tensor:
+        """The kernel ``s2 exp(-|a - b|^2_ls / 2)`` on standardised inputs, ``batch x N x K``."""
+        k = self._gp().covar_module
+        ls = k.base_kernel.lengthscale  # batch x 1 x d
+        d = torch.cdist(A / ls, B / ls, compute_mode="use_mm_for_euclid_dist")
+        return k.outputscale[..., None, None] * torch.exp(-0.5 * d.square())
+
+    # ----------------------------------------------------------------- posterior
+    def _terms(self) -> tuple[Tensor, ...]:
+        """``(Z, L, m, S - I, a, B)`` for the current fit, cached (``b x n x d``, ...)."""
+        if getattr(self, "_cache", None) is None:
+            gp = self._gp()
+            with torch.no_grad():
+                Z = gp.variational_strategy.inducing_points
+                L = self._chol(Z)
+                eye = torch.eye(L.shape[-1], dtype=L.dtype, device=L.device)
+                vd = gp.variational_strategy._variational_distribution
+                m = vd.variational_mean.detach()
+                chol = torch.tril(vd.chol_variational_covar.detach())
+                S = chol @ chol.transpose(-1, -2)
+                # a = L^-T m and B = L^-T (S - I) L^-1, so that E f = k^T a, Var f = k** + k^T B k
+                a = torch.linalg.solve_triangular(
+                    L.transpose(-1, -2), m.unsqueeze(-1), upper=True
+                ).squeeze(-1)
+                li = torch.linalg.solve_triangular(L, eye.expand_as(L), upper=False)
+                B = li.transpose(-1, -2) @ (S - eye) @ li
+                self._cache = (Z, L, m, S - eye, a, B)
+        return self._cache  # type: ignore[return-value]
+
+    def _prepare(self, X: Tensor, name: str = "X") -> Tensor:
+        check_features(X, name, self.dim)
+        X = X.to(self.train_X)
+        batch = self.batch_shape
+        if X.dim() == 2 and len(batch):
+            X = X.expand(*batch, *X.shape)
+        return X
+
+    def marginals(self, X: Tensor) -> tuple[Tensor, Tensor]:
+        """Posterior mean and variance of the latent ``f`` at each input.
+
+        Args:
+            X: Features, ``N x d`` or ``R x N x d``.
+
+        Returns:
+            ``(mean, variance)``, each ``batch x N``.
+        """
+        X = self._prepare(X)
+        Z, _, _, _, a, B = self._terms()
+        kxx = self._gp().covar_module.outputscale[..., None] + self.config["jitter"]
+        means, variances = [], []
+        with torch.no_grad():
+            # chunks of inputs keep the batch x n x chunk temporaries small (memory bound)
+            for Xc in X.split(self.chunk_size, dim=-2):
+                k = self.kernel(Z, self._standardize(Xc))  # batch x n x chunk
+                means.append((k * a.unsqueeze(-1)).sum(-2))
+                variances.append(kxx + (k * (B @ k)).sum(-2))
+        return torch.cat(means, -1), torch.cat(variances, -1).clamp(min=1e-12)
+
+    def cross_covariance(self, X1: Tensor, X2: Tensor) -> Tensor:
+        """Posterior covariance of the latent values at two sets of inputs.
+
+        Args:
+            X1: Features, ``N x d`` or ``R x N x d``.
+            X2: Features, ``K x d`` or ``R x K x d``.
+
+        Returns:
+            ``Cov[f(X1), f(X2)]``, shape ``batch x N x K``.
+        """
+        X1, X2 = self._prepare(X1, "X1"), self._prepare(X2, "X2")
+        Z, _, _, _, _, B = self._terms()
+        with torch.no_grad():
+            k1 = self.kernel(Z, self._standardize(X1))
+            k2 = self.kernel(Z, self._standardize(X2))
+            k12 = self.kernel(self._standardize(X1), self._standardize(X2))
+            return k12 + k1.transpose(-1, -2) @ (B @ k2)
+
+    def posterior(self, X: Tensor) -> MultivariateNormal:
+        """The joint Gaussian posterior of the latent ``f`` at the inputs.
+
+        Args:
+            X: Features, ``N x d`` or ``R x N x d``.
+
+        Returns:
+            A ``MultivariateNormal`` with batch shape ``batch`` and event shape ``N``.
+        """
+        X = self._prepare(X)
+        mean, _ = self.marginals(X)
+        cov = self.cross_covariance(X, X)
+        n = cov.shape[-1]
+        cov = cov + self.config["jitter"] * torch.eye(n, dtype=cov.dtype, device=cov.device)
+        return MultivariateNormal(mean, cov)
+
+    def predict_proba(self, X: Tensor) -> Tensor:
+        """``P(y = 1 | x, D) = Phi(mu / sqrt(1 + s2))``, shape ``batch x N``."""
+        mean, var = self.marginals(X)
+        return torch.special.ndtr(mean / torch.sqrt(1.0 + var))
+
+    # ----------------------------------------------------------------- persistence
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the fitted classifier (settings, training data, variational parameters)."""
+        gp = self._gp()
+        torch.save(
+            {
+                "format": "torchsym.GPSymbolClassifier/1",
+                "config": self.config,
+                "loc": self.loc,
+                "scale": self.scale,
+                "train_X": self.train_X,
+                "train_y": self.train_y,
+                "gp": gp.state_dict(),
+            },
+            path,
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> GPSymbolClassifier:
+        """Read a classifier written by :meth:`save` (``weights_only``: no pickled code).
+
+        Raises:
+            ValueError: If the file is not a saved classifier.
+        """
+        d = torch.load(path, weights_only=True)
+        if not isinstance(d, dict) or d.get("format") != "torchsym.GPSymbolClassifier/1":
+            raise ValueError(f"{path}: not a saved GPSymbolClassifier")
+        c = d["config"]
+        clf = cls(
+            torch.tensor(c["lengthscale"]),
+            c["outputscale"],
+            c["learn_hyperparameters"],
+            d["loc"],
+            d["scale"],
+            c["iterations"],
+            c["lr"],
+            c["jitter"],
+        )
+        X, y = d["train_X"], d["train_y"]
+        clf._train_X, clf._train_y = X, y
+        Z = clf._standardize(X)
+        clf.gp = _VariationalGP(
+            Z,
+            torch.tensor(c["lengthscale"], dtype=Z.dtype),
+            c["outputscale"],
+            c["learn_hyperparameters"],
+            c["jitter"],
+        ).to(Z)
+        clf.gp.load_state_dict(d["gp"])
+        clf.gp.eval()
+        clf.likelihood.eval()
+        clf._cache = None
+        return clf
