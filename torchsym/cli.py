@@ -2,6 +2,7 @@
 
 ::
 
+    torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0] [-o on.pt]
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym --version
 """
@@ -32,7 +33,89 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--index", type=int, default=None, help="only this 0-based scene")
     s.add_argument("--symbols", default=None, help="comma-separated (default: all)")
     s.add_argument("--json", action="store_true", help="one JSON list of atoms per line")
+    lp = sub.add_parser("learn", help="learn a symbol with the simulated teacher (the main job)")
+    lp.add_argument("symbol", choices=sorted(DEFAULT_SYMBOLS))
+    lp.add_argument("--strategy", choices=["global", "local", "random"], default="global")
+    lp.add_argument("--queries", type=_count, default=20, help="queries after the first example")
+    lp.add_argument("--seed", type=int, default=0)
+    lp.add_argument("--pool", type=_count, default=2000, help="situations in the bank")
+    lp.add_argument("--candidates", type=_count, default=200, help="fresh candidates per query")
+    lp.add_argument("--reference", type=_count, default=200, help="reference situations (global)")
+    lp.add_argument("--test", type=_count, default=5000, help="test situations for the rate")
+    lp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
     return p
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+DEFAULT_SYMBOLS = {"upright": "unary", "on": "binary", "close": "binary", "inside": "binary"}
+
+
+def _cmd_learn(a: argparse.Namespace) -> int:
+    import time
+
+    import torch
+
+    from scenegen.samplers import sample_scenes
+    from torchsym.features import feature_map, situations
+    from torchsym.learning import ActiveLearner, classification_rate
+    from torchsym.models import GPSymbolClassifier
+    from torchsym.symbols import Symbol
+    from torchsym.teachers import OracleTeacher
+
+    torch.manual_seed(a.seed)
+    out = a.output or f"{a.symbol}.pt"
+    fmap = feature_map(DEFAULT_SYMBOLS[a.symbol])
+    t0 = time.perf_counter()
+    print(
+        f"sampling {a.pool} {a.symbol} situations for the bank and {a.test} for the test set",
+        file=sys.stderr,
+    )
+    pool = situations(sample_scenes(a.symbol, a.pool, seed=a.seed))
+    test = situations(sample_scenes(a.symbol, a.test, seed=a.seed + 1_000_003))
+    teacher = OracleTeacher(a.symbol)
+    X_test = fmap(test)
+    y_test = torch.tensor([OracleTeacher(a.symbol).label(s) for s in test], dtype=X_test.dtype)
+    symbol = Symbol(a.symbol, fmap.arity, fmap, GPSymbolClassifier())
+    ref = None
+    if a.strategy == "global":
+        g = torch.Generator().manual_seed(a.seed)
+        idx = torch.randperm(len(pool), generator=g)[: a.reference].tolist()
+        ref = [pool[i] for i in idx]
+    learner = ActiveLearner(symbol, a.strategy, pool, teacher, ref, a.candidates, seed=a.seed)
+    first = learner.history[0]
+    rate = float(classification_rate(learner.model, X_test, y_test))
+    print(
+        f"query  0/{a.queries}: {_atom(a.symbol, first.situation)} (initial example)  "
+        f"test rate {rate:.3f}"
+    )
+    for q in range(1, a.queries + 1):
+        rec = learner.step()
+        rate = float(classification_rate(learner.model, X_test, y_test))
+        print(
+            f"query {q:2d}/{a.queries}: {_atom(a.symbol, rec.situation)} -> "
+            f"{'yes' if rec.label else 'no '}  belief {rec.belief:.2f}  test rate {rate:.3f}",
+            flush=True,
+        )
+        symbol.save(out)  # after every answer: an interrupted run keeps what it learned
+    symbol.save(out)
+    print(
+        f"saved {out}; final test rate {rate:.3f} ({time.perf_counter() - t0:.1f} s)",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _atom(symbol: str, situation: object) -> str:
+    return f"{symbol}({','.join(situation.args)})"  # type: ignore[attr-defined]
 
 
 def _cmd_state(a: argparse.Namespace) -> int:
@@ -69,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     a = _parser().parse_args(argv)
     try:
-        return {"state": _cmd_state}[a.command](a)
+        return {"state": _cmd_state, "learn": _cmd_learn}[a.command](a)
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)
         return 2

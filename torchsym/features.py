@@ -195,6 +195,11 @@ class FeatureMap:
             size.reshape(n, self.arity),
             axis.reshape(n, self.arity, 3),
         )
+        if x.shape != (n, self.dim):
+            raise ValueError(
+                f"feature map {self.name!r}: raw() returned shape {tuple(x.shape)}, "
+                f"expected {(n, self.dim)}"
+            )
         if standardize:
             x = (x - torch.tensor(self.loc, dtype=x.dtype)) / torch.tensor(
                 self.scale, dtype=x.dtype

@@ -27,15 +27,20 @@ methods are then ``R x N x d`` (or ``N x d``, shared by all ``R``). Unbatched, `
 ``n x d``.
 
 Hyperparameters are fixed by default (``learn_hyperparameters=False``): a teacher gives a
-few labels, from which lengthscales cannot be estimated reliably; on the standardised
-features of :mod:`torchsym.features` a lengthscale of 1 and an output scale of 4 put the
-probit in its useful range. ``learn_hyperparameters=True`` learns them jointly with the
-variational parameters under Gamma priors instead.
+few labels, from which lengthscales cannot be estimated reliably. The defaults, lengthscale
+``sqrt(d)`` on the standardised features of :mod:`torchsym.features` (the typical distance
+between two inputs) and output scale 16, come from a comparison on the samplers' pools
+(20 runs each, 1 positive + 10 or 20 random labels, 1500 test situations; see
+``docs/torchsym.md``): they were the best or within one standard error of the best for
+``upright``, ``on`` and ``close``, and learned hyperparameters (Gamma priors) were no better.
+``learn_hyperparameters=True`` learns them jointly with the variational parameters under
+Gamma priors instead.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 from typing import Any
 
 import gpytorch
@@ -56,6 +61,8 @@ def check_features(X: Tensor, name: str = "X", d: int | None = None) -> Tensor:
         raise TypeError(f"{name} must be a torch.Tensor, got {type(X).__name__}")
     if X.dim() < 2:
         raise ValueError(f"{name} must have shape (... x n x d), got {tuple(X.shape)}")
+    if X.shape[-1] == 0:
+        raise ValueError(f"{name} has no features (shape {tuple(X.shape)})")
     if d is not None and X.shape[-1] != d:
         raise ValueError(
             f"{name} has feature dimension {X.shape[-1]}, expected {d} (shape {tuple(X.shape)})"
@@ -119,8 +126,11 @@ class _VariationalGP(gpytorch.models.ApproximateGP):
         else:
             base = gpytorch.kernels.RBFKernel(ard_num_dims=d, batch_shape=batch)
             self.covar_module = gpytorch.kernels.ScaleKernel(base, batch_shape=batch)
-        self.covar_module.base_kernel.lengthscale = torch.as_tensor(lengthscale).to(inducing)
-        self.covar_module.outputscale = torch.as_tensor(outputscale).to(inducing)
+        self.covar_module.to(inducing)  # set the values in the inputs' dtype, not float32
+        self.covar_module.base_kernel.lengthscale = torch.as_tensor(
+            lengthscale, dtype=inducing.dtype
+        )
+        self.covar_module.outputscale = torch.as_tensor(outputscale, dtype=inducing.dtype)
         if not learn:
             for p in self.covar_module.parameters():
                 p.requires_grad_(False)
@@ -134,7 +144,8 @@ class GPSymbolClassifier(torch.nn.Module):
 
     Args:
         lengthscale: RBF lengthscale, a number or one per feature dimension (standardised
-            units); the initial value when hyperparameters are learned.
+            units); the initial value when hyperparameters are learned. Default
+            ``sqrt(d)``, taken at :meth:`fit`.
         outputscale: Prior variance of the latent function.
         learn_hyperparameters: Learn lengthscales and output scale under Gamma priors
             (centred on the values above) instead of keeping them fixed.
@@ -159,8 +170,8 @@ class GPSymbolClassifier(torch.nn.Module):
 
     def __init__(
         self,
-        lengthscale: float | Tensor = 1.0,
-        outputscale: float = 4.0,
+        lengthscale: float | Tensor | None = None,
+        outputscale: float = 16.0,
         learn_hyperparameters: bool = False,
         loc: Tensor | None = None,
         scale: Tensor | None = None,
@@ -171,13 +182,13 @@ class GPSymbolClassifier(torch.nn.Module):
         super().__init__()
         if outputscale <= 0:
             raise ValueError(f"outputscale must be positive, got {outputscale}")
-        ls = torch.as_tensor(lengthscale, dtype=torch.float64)
-        if (ls <= 0).any():
-            raise ValueError(f"lengthscale must be positive, got {lengthscale}")
+        ls = None if lengthscale is None else torch.as_tensor(lengthscale, dtype=torch.float64)
+        if ls is not None and (ls.dim() > 1 or (ls <= 0).any()):
+            raise ValueError(f"lengthscale must be a positive number or vector, got {lengthscale}")
         if iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {iterations}")
         self.config: dict[str, Any] = {
-            "lengthscale": ls.tolist(),
+            "lengthscale": None if ls is None else ls.tolist(),
             "outputscale": float(outputscale),
             "learn_hyperparameters": bool(learn_hyperparameters),
             "iterations": int(iterations),
@@ -231,7 +242,9 @@ class GPSymbolClassifier(torch.nn.Module):
         """A new, unfitted classifier with the same settings."""
         c = self.config
         return GPSymbolClassifier(
-            torch.tensor(c["lengthscale"]),
+            None
+            if c["lengthscale"] is None
+            else torch.tensor(c["lengthscale"], dtype=torch.float64),
             c["outputscale"],
             c["learn_hyperparameters"],
             self.loc,
@@ -265,7 +278,7 @@ class GPSymbolClassifier(torch.nn.Module):
         self._train_y = y.detach().to(X.dtype)
         Z = self._standardize(self._train_X)
         c = self.config
-        ls = torch.tensor(c["lengthscale"], dtype=Z.dtype, device=Z.device)
+        ls = self._lengthscale(Z)
         if ls.dim() == 1 and ls.numel() not in (1, Z.shape[-1]):
             raise ValueError(
                 f"lengthscale has {ls.numel()} values, expected 1 or d = {Z.shape[-1]}"
@@ -277,6 +290,13 @@ class GPSymbolClassifier(torch.nn.Module):
         self._cache = None
         return self
 
+    def _lengthscale(self, Z: Tensor) -> Tensor:
+        """The configured lengthscale, or the default ``sqrt(d)`` for inputs ``Z``."""
+        v = self.config["lengthscale"]
+        if v is None:  # the typical distance between two standardised inputs
+            return torch.full((), Z.shape[-1] ** 0.5, dtype=Z.dtype, device=Z.device)
+        return torch.tensor(v, dtype=Z.dtype, device=Z.device)
+
     def _optimize(self) -> None:
         gp = self._gp()
         Z = gp.variational_strategy.inducing_points
@@ -286,8 +306,22 @@ class GPSymbolClassifier(torch.nn.Module):
         params = [p for p in gp.parameters() if p.requires_grad]
         opt = torch.optim.Adam(params, lr=self.config["lr"])
         if self.config["learn_hyperparameters"]:
-            mll = gpytorch.mlls.VariationalELBO(self.likelihood, gp, num_data=y.shape[-1])
-            objective = lambda: mll(gp(Z), y).sum()  # noqa: E731
+            n = y.shape[-1]
+            mll = gpytorch.mlls.VariationalELBO(
+                self.likelihood, gp, num_data=n, combine_terms=False
+            )
+
+            def objective() -> Tensor:
+                # per-member likelihood and KL terms, plus the log prior of every member's
+                # hyperparameters once (VariationalELBO would add the sum over all members'
+                # priors to each member's ELBO, counting them R times in a batch)
+                ell, kl = mll(gp(Z), y)[:2]
+                log_prior = sum(
+                    prior.log_prob(closure(module)).sum()
+                    for _, module, prior, closure, _ in gp.named_priors()
+                )
+                return (ell - kl).sum() + log_prior / n
+
         else:
             # fixed kernel: K_ZZ and its Cholesky factor are constants, so the ELBO is a cheap
             # function of (m, chol S) alone; equal to GPyTorch's VariationalELBO (tested)
@@ -330,9 +364,11 @@ class GPSymbolClassifier(torch.nn.Module):
         LC = L @ C
         var = (LC * LC).sum(-1) + self.config["jitter"]
         f = torch.distributions.Normal(mean, var.sqrt())
-        ell = self.likelihood.quadrature(lambda fs: self.likelihood.forward(fs).log_prob(y), f).sum(
-            -1
-        )
+        sign = 2.0 * y - 1.0
+        # as BernoulliLikelihood.expected_log_prob: log Phi((2y - 1) f), unclamped
+        ell = self.likelihood.quadrature(
+            lambda fs: gpytorch.functions.log_normal_cdf(fs * sign), f
+        ).sum(-1)
         diag = torch.diagonal(C, dim1=-2, dim2=-1)
         kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - n - 2 * diag.abs().log().sum(-1))
         return (ell - kl) / n
@@ -435,21 +471,22 @@ class GPSymbolClassifier(torch.nn.Module):
         return torch.special.ndtr(mean / torch.sqrt(1.0 + var))
 
     # ----------------------------------------------------------------- persistence
+    def state(self) -> dict[str, Any]:
+        """The fitted classifier as plain tensors and numbers (what :meth:`save` writes)."""
+        gp = self._gp()
+        return {
+            "format": "torchsym.GPSymbolClassifier/1",
+            "config": self.config,
+            "loc": self.loc,
+            "scale": self.scale,
+            "train_X": self.train_X,
+            "train_y": self.train_y,
+            "gp": gp.state_dict(),
+        }
+
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the fitted classifier (settings, training data, variational parameters)."""
-        gp = self._gp()
-        torch.save(
-            {
-                "format": "torchsym.GPSymbolClassifier/1",
-                "config": self.config,
-                "loc": self.loc,
-                "scale": self.scale,
-                "train_X": self.train_X,
-                "train_y": self.train_y,
-                "gp": gp.state_dict(),
-            },
-            path,
-        )
+        torch.save(self.state(), path)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GPSymbolClassifier:
@@ -458,12 +495,28 @@ class GPSymbolClassifier(torch.nn.Module):
         Raises:
             ValueError: If the file is not a saved classifier.
         """
-        d = torch.load(path, weights_only=True)
+        try:
+            d = torch.load(path, weights_only=True)
+        except (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, ValueError) as e:
+            raise ValueError(f"{path}: not a saved GPSymbolClassifier ({e})") from None
         if not isinstance(d, dict) or d.get("format") != "torchsym.GPSymbolClassifier/1":
             raise ValueError(f"{path}: not a saved GPSymbolClassifier")
+        return cls.from_state(d)
+
+    @classmethod
+    def from_state(cls, d: dict[str, Any]) -> GPSymbolClassifier:
+        """Rebuild a classifier from :meth:`state`.
+
+        Raises:
+            ValueError: If ``d`` is not such a state.
+        """
+        if d.get("format") != "torchsym.GPSymbolClassifier/1":
+            raise ValueError("not a GPSymbolClassifier state")
         c = d["config"]
         clf = cls(
-            torch.tensor(c["lengthscale"]),
+            None
+            if c["lengthscale"] is None
+            else torch.tensor(c["lengthscale"], dtype=torch.float64),
             c["outputscale"],
             c["learn_hyperparameters"],
             d["loc"],
@@ -477,7 +530,7 @@ class GPSymbolClassifier(torch.nn.Module):
         Z = clf._standardize(X)
         clf.gp = _VariationalGP(
             Z,
-            torch.tensor(c["lengthscale"], dtype=Z.dtype),
+            clf._lengthscale(Z),
             c["outputscale"],
             c["learn_hyperparameters"],
             c["jitter"],

@@ -1,0 +1,416 @@
+"""Acquisition functions: closed forms against numerical references, shapes, bad input.
+
+Most tests use :class:`IndexedGaussian`, a mock posterior with a fixed, known joint Gaussian
+over ``M`` points: an input ``x`` (``d = 1``) is the index of a point, so candidates and
+references are rows of one covariance matrix and no GP is fitted. It supports any batch
+shape (``R1 x R2`` included); :class:`GPSymbolClassifier` supports ``batch = (R,)``.
+"""
+
+import itertools
+import math
+
+import gpytorch
+import numpy as np
+import pytest
+import torch
+from scipy import integrate, stats
+from torch.testing import assert_close
+
+from torchsym.acquisition import (
+    AcquisitionFunction,
+    GlobalEntropyReduction,
+    GPyTorchPosterior,
+    LocalEntropy,
+    RandomScore,
+    as_latent_posterior,
+    binary_entropy,
+    bivariate_normal_cdf,
+    global_entropy_reduction,
+    local_entropy,
+    probit_mutual_information,
+    random_score,
+)
+from torchsym.models import GPSymbolClassifier
+
+F64 = torch.float64
+
+
+class IndexedGaussian:
+    """Mock latent posterior: ``f(x_i) ~ N(mean[..., i], cov[..., i, j])`` for index inputs."""
+
+    dim = 1
+
+    def __init__(self, mean: torch.Tensor, cov: torch.Tensor) -> None:
+        self.mean, self.cov = mean, cov
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        return self.mean.shape[:-1]
+
+    def _idx(self, X: torch.Tensor) -> torch.Tensor:
+        return X[..., 0].round().long()
+
+    def marginals(self, X):
+        i = self._idx(X)
+        b = torch.broadcast_shapes(i.shape[:-1], self.batch_shape)
+        i = i.expand(*b, i.shape[-1])
+        mean = self.mean.expand(*b, self.mean.shape[-1])
+        var = torch.diagonal(self.cov, dim1=-2, dim2=-1).expand_as(mean)
+        return mean.gather(-1, i), var.gather(-1, i)
+
+    def cross_covariance(self, X1, X2):
+        i1, i2 = self._idx(X1), self._idx(X2)
+        b = torch.broadcast_shapes(i1.shape[:-1], i2.shape[:-1], self.batch_shape)
+        M = self.cov.shape[-1]
+        cov = self.cov.expand(*b, M, M)
+        i1 = i1.expand(*b, i1.shape[-1])
+        i2 = i2.expand(*b, i2.shape[-1])
+        rows = cov.gather(-2, i1[..., :, None].expand(*b, i1.shape[-1], M))
+        return rows.gather(-1, i2[..., None, :].expand(*b, i1.shape[-1], i2.shape[-1]))
+
+
+def random_posterior(M, batch=(), seed=0, dtype=F64, n_obs=5, outputscale=4.0):
+    """A GP posterior on M random 2-D points after n_obs noisy pseudo-observations."""
+    g = torch.Generator().manual_seed(seed)
+    P = torch.rand(*batch, M, 2, generator=g, dtype=F64) * 4 - 2
+    Kxx = outputscale * torch.exp(-0.5 * torch.cdist(P, P).square())
+    idx = torch.randperm(M, generator=g)[:n_obs]
+    Koo = Kxx[..., idx, :][..., :, idx] + torch.eye(n_obs, dtype=F64)
+    Kxo = Kxx[..., :, idx]
+    z = torch.randn(*batch, n_obs, generator=g, dtype=F64) * 2
+    A = torch.linalg.solve(Koo, Kxo.transpose(-1, -2)).transpose(-1, -2)  # M x n_obs
+    mean = (A @ z.unsqueeze(-1)).squeeze(-1)
+    cov = Kxx - A @ Kxo.transpose(-1, -2) + 1e-9 * torch.eye(M, dtype=F64)
+    return IndexedGaussian(mean.to(dtype), cov.to(dtype))
+
+
+def idx(a, b, dtype=F64):
+    return torch.arange(a, b, dtype=dtype)[:, None]
+
+
+# --------------------------------------------------------------------------- Phi2
+def test_bivariate_normal_cdf_matches_scipy_on_a_grid():
+    hs = [-6.0, -3.0, -1.5, -0.4, 0.0, 0.3, 1.0, 2.5, 5.0]
+    rs = [-0.999, -0.99, -0.95, -0.925, -0.8, -0.5, -0.1, 0.0, 0.2, 0.6, 0.9, 0.93, 0.99, 0.999]
+    H, K, Rho = (np.array(v) for v in zip(*itertools.product(hs, hs, rs), strict=True))
+    ref = np.array(
+        [
+            stats.multivariate_normal(mean=[0, 0], cov=[[1, r], [r, 1]]).cdf([h, k])
+            for h, k, r in zip(H, K, Rho, strict=True)
+        ]
+    )
+    got = bivariate_normal_cdf(torch.tensor(H), torch.tensor(K), torch.tensor(Rho))
+    # achieved: max abs error ~4e-16 (scipy's Genz bvn is itself ~1e-15 accurate)
+    assert_close(got, torch.tensor(ref), atol=1e-12, rtol=0)
+
+
+def test_bivariate_normal_cdf_limits():
+    h = torch.tensor([0.3, -1.0, 2.0, 0.5, math.inf, -math.inf], dtype=F64)
+    k = torch.tensor([-0.2, 0.7, 2.0, 0.5, 0.4, 0.4], dtype=F64)
+    n = torch.special.ndtr
+    # rho = 1: Phi(min(h, k)); rho = -1: max(0, Phi(h) - Phi(-k)); rho = 0: product
+    assert_close(bivariate_normal_cdf(h, k, torch.ones(6, dtype=F64)), n(torch.minimum(h, k)))
+    assert_close(bivariate_normal_cdf(h, k, -torch.ones(6, dtype=F64)), (n(h) - n(-k)).clamp(min=0))
+    assert_close(bivariate_normal_cdf(h, k, torch.zeros(6, dtype=F64)), n(h) * n(k))
+
+
+# --------------------------------------------------------------------------- closed form
+def mi_by_quadrature(mc, vc, mr, vr, c):
+    """I(y_c; y_r) by adaptive quadrature over f_c, without any bivariate normal CDF.
+
+    Given f_c, P(y_r = 1 | f_c) = Phi((mr + b (f_c - mc)) / sqrt(1 + vr - b c)), b = c / vc,
+    so p11 = E[Phi(f_c) P(y_r = 1 | f_c)], p1c = E[Phi(f_c)] and p1r = E[P(y_r = 1 | f_c)]
+    are 1-D integrals over f_c ~ N(mc, vc), done by scipy's adaptive quad.
+    """
+    b = c / vc
+    s = np.sqrt(max(1 + vr - b * c, 1e-300))
+
+    def expect(fn):
+        sd = np.sqrt(vc)
+        val, _ = integrate.quad(
+            lambda z: stats.norm.pdf(z) * fn(mc + sd * z),
+            -12,
+            12,
+            epsabs=1e-14,
+            epsrel=1e-12,
+            limit=500,
+            points=[-mc / sd],
+        )
+        return val
+
+    def pr_given(f):
+        return stats.norm.cdf((mr + b * (f - mc)) / s)
+
+    p11 = expect(lambda f: stats.norm.cdf(f) * pr_given(f))
+    p1c, p1r = expect(stats.norm.cdf), expect(pr_given)
+    table = np.array([[p11, p1c - p11], [p1r - p11, 1 - p1c - p1r + p11]])
+    prod = np.outer([p1c, 1 - p1c], [p1r, 1 - p1r])
+    return float(np.where(table > 0, table * np.log(table / prod), 0.0).sum())
+
+
+def test_closed_form_mi_matches_numerical_integration():
+    rng = np.random.default_rng(0)
+    rows = []
+    for _ in range(60):
+        vc, vr = rng.uniform(0.01, 6.0, 2)
+        lat_rho = rng.uniform(-0.999, 0.999)
+        rows.append(
+            (*rng.normal(0, 2, 1), vc, *rng.normal(0, 2, 1), vr, lat_rho * np.sqrt(vc * vr))
+        )
+    # large variances push the probit correlation above 0.925 (Genz's second regime)
+    rows += [(0.5, 400.0, -0.3, 300.0, 0.995 * np.sqrt(400 * 300)), (0.0, 50, 0.0, 50, -49.0)]
+    mc, vc, mr, vr, c = (torch.tensor(v, dtype=F64) for v in zip(*rows, strict=True))
+    got = probit_mutual_information(mc, vc, mr, vr, c)
+    ref = torch.tensor([mi_by_quadrature(*r) for r in rows], dtype=F64)
+    # achieved: max abs error ~1e-13 (the quadrature reference is the limit)
+    assert_close(got, ref, atol=1e-10, rtol=0)
+    assert (got >= 0).all()
+
+
+def test_global_score_is_mean_mutual_information_over_references():
+    model = random_posterior(20, seed=1)
+    acq = GlobalEntropyReduction(model, idx(12, 20))
+    got = acq(idx(0, 12))
+    mean, var = model.mean, torch.diagonal(model.cov)
+    rows = []
+    for c in range(12):
+        mis = [
+            mi_by_quadrature(
+                mean[c].item(), var[c].item(), mean[r].item(), var[r].item(), model.cov[c, r].item()
+            )
+            for r in range(12, 20)
+        ]
+        rows.append(np.mean(mis))
+    assert_close(got, torch.tensor(rows, dtype=F64), atol=1e-4, rtol=0)
+
+
+def test_results_do_not_depend_on_chunk_size():
+    model = random_posterior(80, batch=(3,), seed=2)
+    X, ref = idx(0, 50), idx(50, 80)
+    full = GlobalEntropyReduction(model, ref, chunk_size=1000)(X)
+    for method in ("closed_form", "adf"):
+        a = GlobalEntropyReduction(model, ref, method=method, chunk_size=7)(X)
+        b = GlobalEntropyReduction(model, ref, method=method, chunk_size=1000)(X)
+        assert_close(a, b)
+    assert_close(GlobalEntropyReduction(model, ref)(X), full)
+
+
+def test_closed_form_and_adf_rank_candidates_alike():
+    for seed in range(5):
+        model = random_posterior(300, seed=10 + seed)
+        X, ref = idx(0, 150), idx(150, 300)
+        cf = global_entropy_reduction(model, X, ref)
+        adf = global_entropy_reduction(model, X, ref, method="adf")
+        rho = stats.spearmanr(cf.numpy(), adf.numpy()).statistic
+        assert rho >= 0.95, (seed, rho)
+
+
+def test_values_are_never_negative():
+    for seed in range(4):
+        model = random_posterior(120, batch=(2,), seed=20 + seed, outputscale=9.0)
+        X, ref = idx(0, 60), idx(60, 120)
+        assert (GlobalEntropyReduction(model, ref)(X) >= 0).all()
+        assert (LocalEntropy(model)(X) >= 0).all()
+    # independent candidates and references: zero information
+    model = IndexedGaussian(torch.zeros(4, dtype=F64), torch.eye(4, dtype=F64))
+    assert_close(global_entropy_reduction(model, idx(0, 2), idx(2, 4)), torch.zeros(2, dtype=F64))
+
+
+def test_local_entropy_is_binary_entropy_of_predictive_probability():
+    model = random_posterior(30, seed=3)
+    X = idx(0, 30)
+    mean, var = model.marginals(X)
+    p = torch.special.ndtr(mean / torch.sqrt(1 + var))
+    expected = -(p * p.log() + (1 - p) * (1 - p).log())
+    assert_close(LocalEntropy(model)(X), expected)
+    assert_close(local_entropy(model, X), expected)
+    assert_close(binary_entropy(p), expected)
+
+
+def test_random_scores_are_seeded_and_uniform():
+    X = torch.zeros(500, 3, dtype=F64)
+    a = RandomScore(None, torch.Generator().manual_seed(7))(X)
+    b = RandomScore(None, torch.Generator().manual_seed(7))(X)
+    c = random_score(X, torch.Generator().manual_seed(8))
+    assert_close(a, b)
+    assert not torch.equal(a, c)
+    assert a.shape == (500,) and a.dtype == F64
+    assert a.min() >= 0 and a.max() < 1 and abs(a.mean().item() - 0.5) < 0.05
+    model = random_posterior(10, batch=(4,))
+    assert RandomScore(model)(idx(0, 6)).shape == (4, 6)
+
+
+# --------------------------------------------------------------------------- shapes
+@pytest.mark.parametrize("batch", [(), (3,), (2, 3)])
+def test_shapes_with_the_mock_at_zero_one_and_two_batch_dims(batch):
+    model = random_posterior(50, batch=batch, seed=4)
+    X, ref = idx(0, 20), idx(20, 50)
+    for method in ("closed_form", "adf"):
+        s = GlobalEntropyReduction(model, ref, method=method)(X)
+        assert s.shape == (*batch, 20)
+    assert LocalEntropy(model)(X).shape == (*batch, 20)
+    assert RandomScore(model)(X).shape == (*batch, 20)
+    if batch:  # batched inputs and references as well
+        Xb = X.expand(*batch, 20, 1)
+        s = GlobalEntropyReduction(model, ref.expand(*batch, 30, 1))(Xb)
+        assert_close(s, GlobalEntropyReduction(model, ref)(X))
+
+
+def test_batched_mock_equals_separate_models():
+    model = random_posterior(50, batch=(2, 3), seed=5)
+    X, ref = idx(0, 20), idx(20, 50)
+    s = GlobalEntropyReduction(model, ref)(X)
+    for i, j in itertools.product(range(2), range(3)):
+        one = IndexedGaussian(model.mean[i, j], model.cov[i, j])
+        assert_close(s[i, j], GlobalEntropyReduction(one, ref)(X))
+
+
+def test_float32_smoke():
+    model = random_posterior(60, seed=6, dtype=torch.float32)
+    X, ref = idx(0, 30, torch.float32), idx(30, 60, torch.float32)
+    s32 = GlobalEntropyReduction(model, ref)(X)
+    assert s32.dtype == torch.float32 and torch.isfinite(s32).all() and (s32 >= 0).all()
+    s64 = GlobalEntropyReduction(random_posterior(60, seed=6), idx(30, 60))(idx(0, 30))
+    assert_close(s32.double(), s64, atol=1e-5, rtol=1e-4)
+    assert LocalEntropy(model)(X).dtype == torch.float32
+
+
+def _classifier(R=None, n=6, seed=0, iterations=150):
+    g = torch.Generator().manual_seed(seed)
+    shape = (n, 2) if R is None else (R, n, 2)
+    X = torch.rand(*shape, generator=g, dtype=F64) * 4 - 2
+    y = (X[..., 0] + 0.5 * X[..., 1] > 0).to(F64)
+    y[..., 0], y[..., 1] = 1.0, 0.0  # both classes present
+    return GPSymbolClassifier(iterations=iterations).fit(X, y)
+
+
+def test_shapes_with_the_classifier_unbatched_and_batched():
+    X = torch.rand(12, 2, dtype=F64)
+    ref = torch.rand(9, 2, dtype=F64)
+    clf = _classifier(iterations=30)
+    for method in ("closed_form", "adf", "refit"):
+        assert global_entropy_reduction(clf, X, ref, method=method).shape == (12,)
+    clf = _classifier(R=3, iterations=30)
+    for method in ("closed_form", "adf", "refit"):
+        s = global_entropy_reduction(clf, X, ref, method=method)
+        assert s.shape == (3, 12)
+    assert local_entropy(clf, X).shape == (3, 12)
+    assert global_entropy_reduction(clf, X.expand(3, 12, 2), ref.expand(3, 9, 2)).shape == (3, 12)
+
+
+# --------------------------------------------------------------------------- refit
+def test_closed_form_best_candidate_is_near_the_top_of_refit():
+    # N = 60 so that refit's top 5% are 3 candidates
+    clf = _classifier(n=6, seed=1)
+    g = torch.Generator().manual_seed(11)
+    X = torch.rand(60, 2, generator=g, dtype=F64) * 4 - 2
+    ref = torch.rand(50, 2, generator=g, dtype=F64) * 4 - 2
+    cf = global_entropy_reduction(clf, X, ref)
+    refit = global_entropy_reduction(clf, X, ref, method="refit")
+    top = torch.argsort(refit, descending=True)[:3]
+    assert int(cf.argmax()) in top.tolist()
+    assert stats.spearmanr(cf.numpy(), refit.numpy()).statistic > 0.8
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_inputs_raise_value_errors_naming_the_argument():
+    model = random_posterior(10)
+    acq = GlobalEntropyReduction(model, idx(5, 10))
+    X = idx(0, 5)
+    bad = X.clone()
+    bad[2, 0] = float("nan")
+    with pytest.raises(ValueError, match=r"X contains NaN or inf"):
+        acq(bad)
+    bad[2, 0] = float("inf")
+    with pytest.raises(ValueError, match=r"X contains NaN or inf"):
+        LocalEntropy(model)(bad)
+    with pytest.raises(ValueError, match=r"X has shape \(5, 2\), expected \(\.\.\. x 5 x 1\)"):
+        acq(torch.zeros(5, 2, dtype=F64))
+    with pytest.raises(ValueError, match="empty pool"):
+        acq(torch.zeros(0, 1, dtype=F64))
+    with pytest.raises(ValueError, match="empty pool"):
+        RandomScore(model)(torch.zeros(3, 0, 1))
+    with pytest.raises(ValueError, match=r"X must have shape"):
+        acq(torch.zeros(5, dtype=F64))
+    with pytest.raises(ValueError, match=r"reference_X has shape \(4, 3\)"):
+        GlobalEntropyReduction(model, torch.zeros(4, 3, dtype=F64))
+    with pytest.raises(ValueError, match="reference_X: empty reference set"):
+        global_entropy_reduction(model, X, torch.zeros(0, 1, dtype=F64))
+    with pytest.raises(ValueError, match="reference_X contains NaN"):
+        global_entropy_reduction(model, X, torch.full((3, 1), float("nan"), dtype=F64))
+    with pytest.raises(ValueError, match="method must be"):
+        GlobalEntropyReduction(model, idx(5, 10), method="exact")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="refit"):
+        GlobalEntropyReduction(model, idx(5, 10), method="refit")
+    with pytest.raises(TypeError, match="marginals"):
+        local_entropy(object(), X)
+    clf = _classifier(iterations=5)
+    with pytest.raises(ValueError, match=r"X has shape \(4, 3\)"):
+        local_entropy(clf, torch.zeros(4, 3, dtype=F64))
+    with pytest.raises(ValueError, match="reference_X"):
+        global_entropy_reduction(clf, torch.zeros(4, 2, dtype=F64), torch.zeros(4, 5, dtype=F64))
+
+
+def test_acquisition_function_is_abstract_and_a_module():
+    with pytest.raises(TypeError):
+        AcquisitionFunction(random_posterior(8))  # type: ignore[abstract]
+    clf = _classifier(iterations=5)
+    acq = GlobalEntropyReduction(clf, torch.rand(5, 2, dtype=F64))
+    assert acq.model is clf and "reference_X" in dict(acq.named_buffers())
+    assert acq.to(torch.float64)._gl20_u.dtype == F64
+
+
+# --------------------------------------------------------------------------- GPyTorch adapter
+def test_gpytorch_adapter_equals_the_classifiers_own_posterior():
+    clf = _classifier(seed=2)
+    assert clf.loc is None and clf.scale is None
+    g = torch.Generator().manual_seed(3)
+    X = torch.rand(15, 2, generator=g, dtype=F64) * 4 - 2
+    ref = torch.rand(9, 2, generator=g, dtype=F64) * 4 - 2
+    post = GPyTorchPosterior(clf.gp)
+    assert isinstance(as_latent_posterior(clf.gp), GPyTorchPosterior)
+    assert post.dim == 2 and post.batch_shape == ()
+    mean, var = post.marginals(X)
+    m0, v0 = clf.marginals(X)
+    assert_close(mean, m0)
+    assert_close(var, v0)
+    assert_close(post.cross_covariance(X, ref), clf.cross_covariance(X, ref))
+    assert_close(global_entropy_reduction(post, X, ref), global_entropy_reduction(clf, X, ref))
+    # a raw GPyTorch model is wrapped automatically
+    assert_close(global_entropy_reduction(clf.gp, X, ref), global_entropy_reduction(clf, X, ref))
+    assert_close(local_entropy(clf.gp, X), local_entropy(clf, X))
+    clf.gp.train()
+    with pytest.raises(ValueError, match="eval"):
+        post.marginals(X)
+    clf.gp.eval()
+
+
+def test_gpytorch_adapter_on_a_batched_classifier():
+    clf = _classifier(R=2, iterations=40)
+    X, ref = torch.rand(7, 2, dtype=F64), torch.rand(4, 2, dtype=F64)
+    post = GPyTorchPosterior(clf.gp)
+    assert post.batch_shape == (2,)
+    assert_close(post.cross_covariance(X, ref), clf.cross_covariance(X, ref))
+
+
+def test_gpytorch_adapter_on_an_exact_gp():
+    class ExactGP(gpytorch.models.ExactGP):
+        def __init__(self, x, y):
+            super().__init__(x, y, gpytorch.likelihoods.GaussianLikelihood())
+            self.mean_module = gpytorch.means.ZeroMean()
+            self.covar_module = gpytorch.kernels.RBFKernel()
+
+        def forward(self, x):
+            return gpytorch.distributions.MultivariateNormal(
+                self.mean_module(x), self.covar_module(x)
+            )
+
+    x = torch.linspace(-1, 1, 8, dtype=F64)[:, None]
+    gp = ExactGP(x, torch.sin(3 * x[:, 0])).double().eval()
+    X, ref = torch.rand(6, 1, dtype=F64), torch.rand(5, 1, dtype=F64)
+    s = global_entropy_reduction(gp, X, ref)
+    assert s.shape == (6,) and (s >= 0).all()
+    post = GPyTorchPosterior(gp)
+    with torch.no_grad():
+        joint = gp(torch.cat([X, ref]))
+    assert_close(post.cross_covariance(X, ref), joint.covariance_matrix[:6, 6:])
