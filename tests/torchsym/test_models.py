@@ -147,8 +147,8 @@ def test_elbo_fixed_at_the_prior(outputscale):
     )
     assert e.item() < math.log(0.5)  # Jensen
     # the fast path uses GPyTorch's own 20-point Gauss-Hermite quadrature, so it equals
-    # VariationalELBO up to where the jitter goes; that quadrature is itself off the exact integral by
-    # ~3e-4 (s2 = 1) to ~1e-3 (s2 = 100), relative
+    # VariationalELBO up to where the jitter goes; that quadrature is itself off the exact
+    # integral by ~3e-4 (s2 = 1) to ~1e-3 (s2 = 100), relative
     assert_close(e, _gpytorch_elbo(clf, y), rtol=1e-6, atol=1e-9)
     assert_close(e.item(), exact, rtol=2e-3, atol=0)
 
