@@ -84,3 +84,47 @@ def test_cli_errors_are_one_line(tmp_path, args, needle):
     )
     assert r.returncode == 2
     assert needle in r.stderr.strip().splitlines()[-1] and "Traceback" not in r.stderr
+
+
+def test_cli_learn_small(tmp_path):
+    out = tmp_path / "close.pt"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "torchsym.cli",
+            "learn",
+            "close",
+            "--strategy",
+            "global",
+            "--queries",
+            "3",
+            "--pool",
+            "120",
+            "--test",
+            "100",
+            "--reference",
+            "40",
+            "--candidates",
+            "30",
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    lines = [x for x in r.stdout.splitlines() if x.startswith("query")]
+    assert len(lines) == 4 and "test rate" in lines[-1]
+    from torchsym.symbols import Symbol
+
+    sym = Symbol.load(out)
+    assert sym.name == "close" and sym.classifier.train_X.shape == (4, 18)
+    bad = subprocess.run(
+        [sys.executable, "-m", "torchsym.cli", "learn", "left_of"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr.strip().splitlines()[-1]
