@@ -1,0 +1,54 @@
+"""Score a pool with the global criterion on your own GPyTorch classifier (the plug-in use).
+
+    python examples/plugin_global_criterion.py [OUT_DIR]
+
+Any GPyTorch model in eval mode works: ``global_entropy_reduction`` wraps it to read the joint
+posterior of candidates and references from ``model(X)``.
+"""
+
+import sys
+from pathlib import Path
+
+import gpytorch
+import torch
+
+from torchsym import global_entropy_reduction, local_entropy
+
+out = Path(sys.argv[1] if len(sys.argv) > 1 else "out")
+out.mkdir(parents=True, exist_ok=True)
+torch.manual_seed(0)
+
+
+class MyGP(gpytorch.models.ApproximateGP):
+    def __init__(self, Z):
+        dist = gpytorch.variational.CholeskyVariationalDistribution(Z.shape[0])
+        strategy = gpytorch.variational.VariationalStrategy(self, Z, dist)
+        super().__init__(strategy)
+        self.mean = gpytorch.means.ZeroMean()
+        self.cov = gpytorch.kernels.ScaleKernel(gpytorch.kernels.RBFKernel())
+
+    def forward(self, x):
+        return gpytorch.distributions.MultivariateNormal(self.mean(x), self.cov(x))
+
+
+# a 2-D toy problem: the label is whether the point lies in the unit disc
+X = torch.rand(12, 2, dtype=torch.float64) * 4 - 2
+y = (X.norm(dim=-1) < 1).double()
+model, lik = MyGP(X).double(), gpytorch.likelihoods.BernoulliLikelihood()
+mll = gpytorch.mlls.VariationalELBO(lik, model, num_data=len(y))
+opt = torch.optim.Adam(model.parameters(), lr=0.05)
+model.train()
+for _ in range(200):
+    opt.zero_grad()
+    (-mll(model(X), y)).backward()
+    opt.step()
+model.eval()
+
+pool = torch.rand(500, 2, dtype=torch.float64) * 4 - 2  # N candidates
+ref = torch.rand(300, 2, dtype=torch.float64) * 4 - 2  # K references
+with torch.no_grad():
+    g = global_entropy_reduction(model, pool, ref)  # N scores, closed form
+    h = local_entropy(model, pool)
+best = int(g.argmax())
+print(f"best candidate {pool[best].tolist()}: global {g[best]:.4f}, local {h[best]:.4f}")
+torch.save({"pool": pool, "global": g, "local": h}, out / "scores.pt")
