@@ -14,27 +14,40 @@ import json
 import math
 import multiprocessing
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 from scenegen.io import SceneWriter, iter_scenes
 from scenegen.scene import Scene, SceneFormatError
 
-__all__ = ["main"]
+__all__ = ["OneLineParser", "main", "whole_number"]
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
-    return v
+def whole_number(minimum: int = 0) -> Callable[[str], int]:
+    """An argparse type: a whole number of at least ``minimum``, with a one-line error."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {v}")
+        return v
+
+    return parse
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit status 2
+_positive_int = whole_number(0)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block), exit status 2."""
+
+    def error(self, message: str) -> None:  # noqa: D102
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+_Parser = OneLineParser
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -14,12 +14,12 @@ import json
 import sys
 from collections.abc import Sequence
 
+from scenegen.cli import OneLineParser, whole_number
+
 __all__ = ["main"]
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit status 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+_Parser = OneLineParser
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,14 +46,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+_count = whole_number(1)
 
 
 DEFAULT_SYMBOLS = {"upright": "unary", "on": "binary", "close": "binary", "inside": "binary"}

@@ -48,7 +48,7 @@ import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-__all__ = ["GPSymbolClassifier", "check_features", "check_labels"]
+__all__ = ["GPSymbolClassifier", "check_features", "check_labels", "load_state"]
 
 
 def check_features(X: Tensor, name: str = "X", d: int | None = None) -> Tensor:
@@ -87,6 +87,21 @@ def check_labels(y: Tensor, X: Tensor, name: str = "y") -> Tensor:
         vals = sorted({float(v) for v in y.flatten().tolist()} - {0.0, 1.0})[:5]
         raise ValueError(f"{name} must contain only labels 0 and 1, found {vals}")
     return y
+
+
+def load_state(path: str | os.PathLike[str], fmt: str, what: str) -> dict[str, Any]:
+    """Read a dict saved by torchsym (``weights_only``: no pickled code) and check its format.
+
+    Raises:
+        ValueError: ``"{path}: not a saved {what}"`` for any other file.
+    """
+    try:
+        d = torch.load(path, weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, ValueError) as e:
+        raise ValueError(f"{path}: not a saved {what} ({e})") from None
+    if not isinstance(d, dict) or d.get("format") != fmt:
+        raise ValueError(f"{path}: not a saved {what}")
+    return d
 
 
 class _VariationalGP(gpytorch.models.ApproximateGP):
@@ -495,13 +510,9 @@ class GPSymbolClassifier(torch.nn.Module):
         Raises:
             ValueError: If the file is not a saved classifier.
         """
-        try:
-            d = torch.load(path, weights_only=True)
-        except (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, ValueError) as e:
-            raise ValueError(f"{path}: not a saved GPSymbolClassifier ({e})") from None
-        if not isinstance(d, dict) or d.get("format") != "torchsym.GPSymbolClassifier/1":
-            raise ValueError(f"{path}: not a saved GPSymbolClassifier")
-        return cls.from_state(d)
+        return cls.from_state(
+            load_state(path, "torchsym.GPSymbolClassifier/1", "GPSymbolClassifier")
+        )
 
     @classmethod
     def from_state(cls, d: dict[str, Any]) -> GPSymbolClassifier:

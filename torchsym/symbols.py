@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import os
-import pickle
 from collections.abc import Callable, Iterable
 
 import torch
@@ -20,7 +19,7 @@ from torch import Tensor
 
 from scenegen.scene import Scene
 from torchsym.features import FeatureMap, Situation, feature_map
-from torchsym.models import GPSymbolClassifier
+from torchsym.models import GPSymbolClassifier, load_state
 
 __all__ = ["Symbol", "symbolic_state"]
 
@@ -92,12 +91,7 @@ class Symbol:
         Raises:
             ValueError: If the file is not a saved symbol.
         """
-        try:
-            d = torch.load(path, weights_only=True)
-        except (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, ValueError) as e:
-            raise ValueError(f"{path}: not a saved torchsym Symbol ({e})") from None
-        if not isinstance(d, dict) or d.get("format") != "torchsym.Symbol/1":
-            raise ValueError(f"{path}: not a saved torchsym Symbol")
+        d = load_state(path, "torchsym.Symbol/1", "torchsym Symbol")
         return cls(
             d["name"],
             int(d["arity"]),
