@@ -3,6 +3,7 @@
 ::
 
     torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0] [-o on.pt]
+    torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym --version
 """
@@ -43,10 +44,70 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument("--reference", type=_count, default=200, help="reference situations (global)")
     lp.add_argument("--test", type=_count, default=5000, help="test situations for the rate")
     lp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
+    ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
+    ep.add_argument("--symbols", default="upright,on,close", help="comma-separated")
+    ep.add_argument("--strategies", default="random,local,global", help="comma-separated")
+    ep.add_argument("--runs", type=_count, default=1000)
+    ep.add_argument("--queries", type=_count, default=20)
+    ep.add_argument("--test", type=_count, default=5000, help="test situations per symbol")
+    ep.add_argument("--bank", type=_count, default=5000, help="candidate bank per symbol")
+    ep.add_argument("--candidates", type=_count, default=100, help="fresh candidates per query")
+    ep.add_argument("--references", type=_count, default=100, help="references (global)")
+    ep.add_argument("--seed", type=int, default=0)
+    ep.add_argument("-o", "--output", required=True, help="output folder")
     return p
 
 
 _count = whole_number(1)
+
+
+def _cmd_experiment(a: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from torchsym.experiments import SYMBOL_FEATURES, run_experiment
+
+    symbols = [s.strip() for s in a.symbols.split(",") if s.strip()]
+    strategies = [s.strip() for s in a.strategies.split(",") if s.strip()]
+    bad = [s for s in symbols if s not in SYMBOL_FEATURES]
+    if bad or not symbols:
+        print(
+            f"torchsym: error: --symbols: unknown {bad or symbols}; known: "
+            f"{sorted(SYMBOL_FEATURES)}",
+            file=sys.stderr,
+        )
+        return 2
+    bad = [s for s in strategies if s not in ("random", "local", "global")]
+    if bad or not strategies:
+        print(
+            f"torchsym: error: --strategies: unknown {bad or strategies}; known: "
+            "random, local, global",
+            file=sys.stderr,
+        )
+        return 2
+    bar = tqdm(total=len(symbols) * len(strategies) * a.queries, unit="query", file=sys.stderr)
+
+    def progress(sym: str, strat: str, q: int) -> None:
+        bar.set_description(f"{sym}/{strat}")
+        bar.update(1)
+
+    try:
+        out = run_experiment(
+            a.output,
+            symbols,
+            strategies,
+            a.runs,
+            a.queries,
+            a.test,
+            a.bank,
+            a.candidates,
+            a.references,
+            a.seed,
+            progress,
+        )
+    finally:
+        bar.close()
+    print(f"wrote {out / 'curves.csv'}, {out / 'fig2.png'}, {out / 'config.json'}", file=sys.stderr)
+    return 0
 
 
 DEFAULT_SYMBOLS = {"upright": "unary", "on": "binary", "close": "binary", "inside": "binary"}
@@ -145,7 +206,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     a = _parser().parse_args(argv)
     try:
-        return {"state": _cmd_state, "learn": _cmd_learn}[a.command](a)
+        return {"state": _cmd_state, "learn": _cmd_learn, "experiment": _cmd_experiment}[a.command](
+            a
+        )
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)
         return 2

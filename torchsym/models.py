@@ -166,7 +166,10 @@ class GPSymbolClassifier(torch.nn.Module):
             (centred on the values above) instead of keeping them fixed.
         loc: Offset subtracted from the inputs before the kernel (default none), shape ``d``.
         scale: Scale dividing the inputs before the kernel (default none), shape ``d``.
-        iterations: Optimiser steps per :meth:`fit`.
+        iterations: Optimiser steps per :meth:`fit` from scratch.
+        warm_iterations: Optimiser steps when :meth:`fit` extends the previous training set
+            by new points (fixed hyperparameters): the previous variational parameters are
+            kept for the old points, an exact continuation, so fewer steps suffice.
         lr: Adam learning rate.
         jitter: Added to the diagonal of ``K_ZZ`` before its Cholesky factor.
 
@@ -193,6 +196,7 @@ class GPSymbolClassifier(torch.nn.Module):
         iterations: int = 150,
         lr: float = 0.1,
         jitter: float = 1e-6,
+        warm_iterations: int = 80,
     ) -> None:
         super().__init__()
         if outputscale <= 0:
@@ -209,6 +213,7 @@ class GPSymbolClassifier(torch.nn.Module):
             "iterations": int(iterations),
             "lr": float(lr),
             "jitter": float(jitter),
+            "warm_iterations": int(warm_iterations),
         }
         self.register_buffer("loc", None if loc is None else torch.as_tensor(loc))
         self.register_buffer("scale", None if scale is None else torch.as_tensor(scale))
@@ -267,6 +272,7 @@ class GPSymbolClassifier(torch.nn.Module):
             c["iterations"],
             c["lr"],
             c["jitter"],
+            c["warm_iterations"],
         )
 
     # ----------------------------------------------------------------- fitting
@@ -289,6 +295,7 @@ class GPSymbolClassifier(torch.nn.Module):
         check_labels(y, X, "y")
         if X.dim() > 3:
             raise ValueError(f"X must be n x d or R x n x d, got {tuple(X.shape)}")
+        self._prev_X = getattr(self, "_train_X", None)
         self._train_X = X.detach()
         self._train_y = y.detach().to(X.dtype)
         Z = self._standardize(self._train_X)
@@ -298,12 +305,41 @@ class GPSymbolClassifier(torch.nn.Module):
             raise ValueError(
                 f"lengthscale has {ls.numel()} values, expected 1 or d = {Z.shape[-1]}"
             )
+        warm = self._warm_start_state(X)
         self.gp = _VariationalGP(
             Z, ls, c["outputscale"], c["learn_hyperparameters"], c["jitter"]
         ).to(Z)
-        self._optimize()
+        iterations = c["iterations"]
+        if warm is not None:
+            m_old, chol_old = warm
+            vd = self.gp.variational_strategy._variational_distribution
+            k = m_old.shape[-1]
+            with torch.no_grad():
+                vd.variational_mean[..., :k] = m_old
+                vd.chol_variational_covar[..., :k, :k] = chol_old
+            iterations = c["warm_iterations"]
+        self._optimize(iterations)
         self._cache = None
         return self
+
+    def _warm_start_state(self, X: Tensor) -> tuple[Tensor, Tensor] | None:
+        """The previous fit's ``(m, chol S)`` if ``X`` extends its training inputs.
+
+        With whitening, ``f_Z = L u`` and the Cholesky factor of the extended ``K_ZZ`` keeps
+        the old factor as its leading block, so the old whitened ``q(u)`` stays valid for the
+        old points and the new points start at their prior ``N(0, I)``: an exact continuation.
+        Only for fixed hyperparameters (learned ones change ``L``).
+        """
+        if self.gp is None or self.config["learn_hyperparameters"]:
+            return None
+        old = getattr(self, "_prev_X", None)
+        if old is None or old.shape[:-2] != X.shape[:-2] or old.shape[-1] != X.shape[-1]:
+            return None
+        k = old.shape[-2]
+        if k > X.shape[-2] or not torch.equal(X[..., :k, :].to(old), old):
+            return None
+        vd = self.gp.variational_strategy._variational_distribution
+        return vd.variational_mean.detach().clone(), vd.chol_variational_covar.detach().clone()
 
     def _lengthscale(self, Z: Tensor) -> Tensor:
         """The configured lengthscale, or the default ``sqrt(d)`` for inputs ``Z``."""
@@ -312,7 +348,7 @@ class GPSymbolClassifier(torch.nn.Module):
             return torch.full((), Z.shape[-1] ** 0.5, dtype=Z.dtype, device=Z.device)
         return torch.tensor(v, dtype=Z.dtype, device=Z.device)
 
-    def _optimize(self) -> None:
+    def _optimize(self, iterations: int) -> None:
         gp = self._gp()
         Z = gp.variational_strategy.inducing_points
         y = self._train_y
@@ -343,7 +379,7 @@ class GPSymbolClassifier(torch.nn.Module):
             with torch.no_grad():
                 L = self._chol(Z)
             objective = lambda: self.elbo_fixed(L, y).sum()  # noqa: E731
-        for _ in range(self.config["iterations"]):
+        for _ in range(iterations):
             opt.zero_grad(set_to_none=True)
             loss = -objective()
             loss.backward()
@@ -535,6 +571,7 @@ class GPSymbolClassifier(torch.nn.Module):
             c["iterations"],
             c["lr"],
             c["jitter"],
+            c.get("warm_iterations", 80),
         )
         X, y = d["train_X"], d["train_y"]
         clf._train_X, clf._train_y = X, y
