@@ -47,14 +47,11 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-_Parser = OneLineParser
-
-
 def _parser() -> argparse.ArgumentParser:
     from scenegen.samplers import TASKS
 
-    p = _Parser(prog="scenegen", description="Steady tabletop scenes: sample, check, render.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = OneLineParser(prog="scenegen", description="Steady tabletop scenes: sample, check, render.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     s = sub.add_parser("sample", help="sample steady scenes for a symbol task")
     s.add_argument("--task", default="on", choices=sorted(TASKS), help="default: on")
     s.add_argument("-n", type=_positive_int, default=100, help="number of scenes (default 100)")

@@ -41,7 +41,6 @@ class Tolerance:
         lean_margin: How far (metres) the centre of mass of a leaning object must lie beyond
             its pivot edge so that it really leans on its support and does not fall back.
         unit_quaternion: The largest deviation of ``|q|`` from 1 accepted when reading a scene.
-        strict: When true, expensive invariant checks run (tests switch it on).
     """
 
     contact: float = 1e-3
@@ -51,7 +50,6 @@ class Tolerance:
     friction: float = 0.4
     lean_margin: float = 3e-3
     unit_quaternion: float = 1e-4
-    strict: bool = False
 
 
 tol = Tolerance()
@@ -59,7 +57,7 @@ tol = Tolerance()
 
 
 @contextlib.contextmanager
-def tolerances(**changes: float | bool) -> Iterator[Tolerance]:
+def tolerances(**changes: float) -> Iterator[Tolerance]:
     """Temporarily change fields of :data:`tol`.
 
     Args:

@@ -20,15 +20,14 @@ from scenegen.cli import OneLineParser, whole_number
 __all__ = ["main"]
 
 
-_Parser = OneLineParser
-
-
 def _parser() -> argparse.ArgumentParser:
     from torchsym import __version__
 
-    p = _Parser(prog="torchsym", description="Active learning of grounded relational symbols.")
+    p = OneLineParser(
+        prog="torchsym", description="Active learning of grounded relational symbols."
+    )
     p.add_argument("--version", action="version", version=f"torchsym {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     s = sub.add_parser("state", help="print the symbolic state of scenes, by the oracles")
     s.add_argument("file", help="a scene file (JSON lines), '-' for standard input")
     s.add_argument("--index", type=int, default=None, help="only this 0-based scene")

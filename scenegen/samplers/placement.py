@@ -190,15 +190,11 @@ def free_spot(
     raise Retry
 
 
-def _xy_gap(a: SceneObject, b: SceneObject) -> float:
+def xy_gap(a: SceneObject, b: SceneObject) -> float:
+    """Gap between the xy footprints of two bounding boxes (negative: they overlap)."""
     la, ua = a.aabb()
     lb, ub = b.aabb()
     return float(np.max(np.maximum(lb[:2] - ua[:2], la[:2] - ub[:2])))
-
-
-def xy_gap(a: SceneObject, b: SceneObject) -> float:
-    """Gap between the xy footprints of two bounding boxes (negative: they overlap)."""
-    return _xy_gap(a, b)
 
 
 def name_objects(kinds: Sequence[str]) -> list[str]:
