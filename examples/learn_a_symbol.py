@@ -12,12 +12,12 @@ from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
 from torchsym import (
     ActiveLearner,
-    GPSymbolClassifier,
     OracleTeacher,
     Symbol,
     classification_rate,
     feature_map,
     situations,
+    symbol_classifier,
 )
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out")
@@ -29,7 +29,7 @@ test = situations(sample_scenes("upright", 400, seed=1))  # for measuring, never
 X_test = fmap(test)
 y_test = torch.tensor([holds("upright", s.scene, *s.args) for s in test], dtype=X_test.dtype)
 
-symbol = Symbol("upright", 1, fmap, GPSymbolClassifier())
+symbol = Symbol("upright", 1, fmap, symbol_classifier("upright"))  # calibrated kernel
 learner = ActiveLearner(symbol, "global", bank, OracleTeacher("upright"), candidates=100)
 for q in range(1, 11):
     rec = learner.step()

@@ -9,12 +9,12 @@ from pathlib import Path
 from scenegen.samplers import sample_scenes
 from torchsym import (
     ActiveLearner,
-    GPSymbolClassifier,
     OracleTeacher,
     Symbol,
     feature_map,
     oracle_state,
     situations,
+    symbol_classifier,
     symbolic_state,
 )
 
@@ -25,7 +25,7 @@ symbols = []
 for name, fmap_name in [("upright", "unary"), ("on", "binary")]:
     fmap = feature_map(fmap_name)
     bank = situations(sample_scenes(name, 300, seed=0))
-    sym = Symbol(name, fmap.arity, fmap, GPSymbolClassifier())
+    sym = Symbol(name, fmap.arity, fmap, symbol_classifier(name))
     ActiveLearner(sym, "local", bank, OracleTeacher(name), candidates=100).run(12)
     if name == "upright":  # upright applies to objects with a main axis
         sym.domain = lambda scene, args: scene[args[0]].main_axis() is not None

@@ -4,8 +4,9 @@ The learning side of the project: feature maps from situations to tensors
 (:mod:`torchsym.features`), GP symbol classifiers (:mod:`torchsym.models`), symbols and
 symbolic states (:mod:`torchsym.symbols`, :mod:`torchsym.state`), acquisition functions
 (:mod:`torchsym.acquisition`), teachers (:mod:`torchsym.teachers`) and the active-learning
-loop (:mod:`torchsym.learning`). Geometry lives in :mod:`scenegen`, the robot in
-:mod:`kinematics`.
+loop (:mod:`torchsym.learning`), with per-symbol kernel hyperparameters
+(:mod:`torchsym.calibration`) and labelled data (:mod:`torchsym.data`). Geometry lives in
+:mod:`scenegen`, the robot in :mod:`kinematics`.
 """
 
 from torchsym.acquisition import (
@@ -18,6 +19,7 @@ from torchsym.acquisition import (
     local_entropy,
     random_score,
 )
+from torchsym.calibration import SYMBOL_HYPERPARAMETERS, Hyperparameters, symbol_classifier
 from torchsym.features import FeatureMap, Situation, feature_map, register_feature_map, situations
 from torchsym.learning import ActiveLearner, QueryRecord, classification_rate
 from torchsym.models import GPSymbolClassifier
@@ -28,12 +30,14 @@ from torchsym.teachers import NoisyTeacher, OracleTeacher, Teacher
 __version__ = "0.1.0"
 
 __all__ = [
+    "SYMBOL_HYPERPARAMETERS",
     "AcquisitionFunction",
     "ActiveLearner",
     "FeatureMap",
     "GPSymbolClassifier",
     "GPyTorchPosterior",
     "GlobalEntropyReduction",
+    "Hyperparameters",
     "LocalEntropy",
     "NoisyTeacher",
     "OracleTeacher",
@@ -52,5 +56,6 @@ __all__ = [
     "random_score",
     "register_feature_map",
     "situations",
+    "symbol_classifier",
     "symbolic_state",
 ]

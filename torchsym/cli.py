@@ -5,6 +5,7 @@
     torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0] [-o on.pt]
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
+    torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
     torchsym --version
 """
 
@@ -22,6 +23,8 @@ __all__ = ["main"]
 
 def _parser() -> argparse.ArgumentParser:
     from torchsym import __version__
+    from torchsym.calibration import CALIBRATION_SEED
+    from torchsym.data import SYMBOL_FEATURES
 
     p = OneLineParser(
         prog="torchsym", description="Active learning of grounded relational symbols."
@@ -34,7 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--symbols", default=None, help="comma-separated (default: all)")
     s.add_argument("--json", action="store_true", help="one JSON list of atoms per line")
     lp = sub.add_parser("learn", help="learn a symbol with the simulated teacher (the main job)")
-    lp.add_argument("symbol", choices=sorted(DEFAULT_SYMBOLS))
+    lp.add_argument("symbol", choices=sorted(SYMBOL_FEATURES))
     lp.add_argument("--strategy", choices=["global", "local", "random"], default="global")
     lp.add_argument("--queries", type=_count, default=20, help="queries after the first example")
     lp.add_argument("--seed", type=int, default=0)
@@ -54,6 +57,11 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument("--references", type=_count, default=100, help="references (global)")
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
+    cp = sub.add_parser("calibrate", help="a symbol's kernel hyperparameters, by type-II ML")
+    cp.add_argument("symbol", choices=sorted(SYMBOL_FEATURES))
+    cp.add_argument("-n", type=whole_number(2), default=400, help="calibration set size")
+    cp.add_argument("--seed", type=int, default=CALIBRATION_SEED)
+    cp.add_argument("--iterations", type=_count, default=300, help="Adam steps")
     return p
 
 
@@ -63,7 +71,8 @@ _count = whole_number(1)
 def _cmd_experiment(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from torchsym.experiments import SYMBOL_FEATURES, run_experiment
+    from torchsym.data import SYMBOL_FEATURES
+    from torchsym.experiments import run_experiment
 
     symbols = [s.strip() for s in a.symbols.split(",") if s.strip()]
     strategies = [s.strip() for s in a.strategies.split(",") if s.strip()]
@@ -109,7 +118,14 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     return 0
 
 
-DEFAULT_SYMBOLS = {"upright": "unary", "on": "binary", "close": "binary", "inside": "binary"}
+def _cmd_calibrate(a: argparse.Namespace) -> int:
+    import dataclasses
+
+    from torchsym.calibration import calibrate
+
+    hp = calibrate(a.symbol, a.n, a.seed, a.iterations)
+    print(json.dumps({a.symbol: dataclasses.asdict(hp)}))
+    return 0
 
 
 def _cmd_learn(a: argparse.Namespace) -> int:
@@ -118,15 +134,16 @@ def _cmd_learn(a: argparse.Namespace) -> int:
     import torch
 
     from scenegen.samplers import sample_scenes
+    from torchsym.calibration import symbol_classifier
+    from torchsym.data import SYMBOL_FEATURES
     from torchsym.features import feature_map, situations
     from torchsym.learning import ActiveLearner, classification_rate
-    from torchsym.models import GPSymbolClassifier
     from torchsym.symbols import Symbol
     from torchsym.teachers import OracleTeacher
 
     torch.manual_seed(a.seed)
     out = a.output or f"{a.symbol}.pt"
-    fmap = feature_map(DEFAULT_SYMBOLS[a.symbol])
+    fmap = feature_map(SYMBOL_FEATURES[a.symbol])
     t0 = time.perf_counter()
     print(
         f"sampling {a.pool} {a.symbol} situations for the bank and {a.test} for the test set",
@@ -137,7 +154,7 @@ def _cmd_learn(a: argparse.Namespace) -> int:
     teacher = OracleTeacher(a.symbol)
     X_test = fmap(test)
     y_test = torch.tensor([OracleTeacher(a.symbol).label(s) for s in test], dtype=X_test.dtype)
-    symbol = Symbol(a.symbol, fmap.arity, fmap, GPSymbolClassifier())
+    symbol = Symbol(a.symbol, fmap.arity, fmap, symbol_classifier(a.symbol))
     ref = None
     if a.strategy == "global":
         g = torch.Generator().manual_seed(a.seed)
@@ -205,9 +222,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     a = _parser().parse_args(argv)
     try:
-        return {"state": _cmd_state, "learn": _cmd_learn, "experiment": _cmd_experiment}[a.command](
-            a
-        )
+        return {
+            "state": _cmd_state,
+            "learn": _cmd_learn,
+            "experiment": _cmd_experiment,
+            "calibrate": _cmd_calibrate,
+        }[a.command](a)
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)
         return 2

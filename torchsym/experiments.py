@@ -12,7 +12,6 @@ The simulated teacher is the symbol's oracle, evaluated once for the bank and th
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import time
@@ -23,80 +22,22 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from scenegen.oracles import ORACLES
-from scenegen.samplers import sample_scenes
 from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy, RandomScore
-from torchsym.features import FeatureMap, feature_map, situations
+from torchsym.calibration import symbol_classifier
+from torchsym.data import SymbolData, symbol_data
 from torchsym.models import GPSymbolClassifier
 
 __all__ = [
     "CURVE_COLUMNS",
-    "SYMBOL_FEATURES",
-    "SymbolData",
     "batched_runs",
     "plot_fig2",
     "run_experiment",
-    "symbol_data",
 ]
 
 logger = logging.getLogger(__name__)
 
-SYMBOL_FEATURES = {"upright": "unary", "on": "binary", "close": "binary", "inside": "binary"}
-"""The feature map of each symbol."""
-
 CURVE_COLUMNS = ("symbol", "strategy", "query", "mean", "std", "runs")
 """The columns of ``curves.csv``, exactly."""
-
-
-@dataclasses.dataclass(frozen=True)
-class SymbolData:
-    """Features and oracle labels of a symbol's bank and test set.
-
-    Attributes:
-        symbol: The symbol.
-        fmap: Its feature map.
-        X_bank: Bank features, ``N x d``.
-        y_bank: Bank labels, ``N``.
-        X_test: Test features, ``T x d``.
-        y_test: Test labels, ``T``.
-    """
-
-    symbol: str
-    fmap: FeatureMap
-    X_bank: Tensor
-    y_bank: Tensor
-    X_test: Tensor
-    y_test: Tensor
-
-
-def symbol_data(symbol: str, bank: int, test: int, seed: int = 0) -> SymbolData:
-    """Sample a bank and a test set for a symbol and label them with its oracle.
-
-    Args:
-        symbol: ``upright``, ``on``, ``close`` or ``inside``.
-        bank: Bank size ``N``.
-        test: Test set size ``T``.
-        seed: Seed of the bank; the test set uses an independent stream.
-
-    Returns:
-        The data.
-
-    Raises:
-        KeyError: For a symbol without an oracle and feature map.
-    """
-    if symbol not in SYMBOL_FEATURES:
-        raise KeyError(
-            f"no experiment setup for symbol {symbol!r}; known: {sorted(SYMBOL_FEATURES)}"
-        )
-    fmap = feature_map(SYMBOL_FEATURES[symbol])
-    oracle = ORACLES[symbol]
-    out = []
-    for n, s in ((bank, seed), (test, seed + 1_000_003)):
-        pool = situations(sample_scenes(symbol, n, seed=s))
-        X = fmap(pool)
-        y = torch.tensor([oracle(p.scene, *p.args) for p in pool], dtype=X.dtype)
-        out += [X, y]
-    return SymbolData(symbol, fmap, *out)
 
 
 def _draw(available: Tensor, k: int, generator: torch.Generator) -> Tensor:
@@ -114,7 +55,7 @@ def batched_runs(
     candidates: int = 100,
     references: int = 100,
     seed: int = 0,
-    classifier: Callable[[], GPSymbolClassifier] = GPSymbolClassifier,
+    classifier: Callable[[], GPSymbolClassifier] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> Tensor:
     """``runs`` independent active-learning runs of one strategy, batched.
@@ -127,7 +68,8 @@ def batched_runs(
         candidates: Fresh candidates per query and run.
         references: Reference situations per run for ``global`` (from the bank).
         seed: Seed of the initial examples, the candidate draws and the references.
-        classifier: Makes the (batched) classifier.
+        classifier: Makes the (batched) classifier; default
+            :func:`~torchsym.calibration.symbol_classifier` of the data's symbol.
         progress: Called with the query number after each query.
 
     Returns:
@@ -156,7 +98,7 @@ def batched_runs(
     if strategy == "global":
         ref = Xb[_draw(torch.ones(runs, n_bank, dtype=torch.bool), references, g)]  # R x K x d
     rates = torch.empty(queries + 1, runs, dtype=Xb.dtype)
-    model = classifier()
+    model = symbol_classifier(data.symbol) if classifier is None else classifier()
     for q in range(queries + 1):
         idx = torch.stack(chosen, dim=-1)  # R x n
         model.fit(Xb[idx], yb[idx])

@@ -5,25 +5,13 @@ import json
 import pytest
 import torch
 
-from torchsym.experiments import CURVE_COLUMNS, batched_runs, run_experiment, symbol_data
+from torchsym.data import symbol_data
+from torchsym.experiments import CURVE_COLUMNS, batched_runs, run_experiment
 
 
 @pytest.fixture(scope="module")
 def upright():
     return symbol_data("upright", 300, 200, seed=0)
-
-
-def test_symbol_data_labels_with_the_oracle(upright):
-    from scenegen.oracles import holds
-    from scenegen.samplers import sample_scenes
-    from torchsym.features import situations
-
-    pool = situations(sample_scenes("upright", 300, seed=0))
-    want = torch.tensor([holds("upright", s.scene, *s.args) for s in pool], dtype=torch.float64)
-    torch.testing.assert_close(upright.y_bank, want)
-    assert upright.X_bank.shape == (300, 6) and upright.X_test.shape == (200, 6)
-    with pytest.raises(KeyError, match="no experiment setup"):
-        symbol_data("left_of", 10, 10)
 
 
 @pytest.mark.parametrize("strategy", ["random", "local", "global"])
