@@ -74,7 +74,9 @@ features; inputs ``batch x N x d`` (or ``N x d``), scores ``batch x N`` where ``
 model's batch shape broadcast with that of the inputs. :class:`~torchsym.models.GPSymbolClassifier`
 supports ``batch = (R,)``; any object with ``marginals`` and ``cross_covariance`` following the
 same broadcasting rules (e.g. a mock with ``R1 x R2``) works, and a plain GPyTorch model is
-wrapped by :class:`GPyTorchPosterior`.
+wrapped by :class:`GPyTorchPosterior`. A model may also offer ``cross_covariance_with(X_ref)``
+(a function of the candidates), so that the global criterion computes the reference side of
+the covariance once rather than per chunk of candidates.
 
 Example:
     >>> import torch
@@ -739,11 +741,17 @@ class GlobalEntropyReduction(AcquisitionFunction):
             rules = self._rules()
             side_r = _side(mean_r, var_r)  # reference side once: batch x 1 x K
             h_r = side_r.entropy.mean(-1)  # batch x 1
+        with_ref = getattr(model, "cross_covariance_with", None)  # the reference side once
+        cov_ref = (
+            with_ref(X_ref)
+            if with_ref is not None
+            else (lambda Xc: model.cross_covariance(Xc, X_ref))
+        )
         out = []
         for i in range(0, X.shape[-2], chunk):
             Xc = X[..., i : i + chunk, :]
             mc, vc = mean_c[..., i : i + chunk, :], var_c[..., i : i + chunk, :]
-            cov = model.cross_covariance(Xc, X_ref)  # batch x Nc x K
+            cov = cov_ref(Xc)  # batch x Nc x K
             if self.method == "closed_form":
                 # mean_r I(c; r) = H(y_c) + mean_r H(y_r) - mean_r H(y_c, y_r)
                 side_c = _side(mc, vc)  # batch x Nc x 1

@@ -25,6 +25,7 @@ from torch import Tensor
 from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy, RandomScore
 from torchsym.calibration import symbol_classifier
 from torchsym.data import SymbolData, symbol_data
+from torchsym.learning import classification_rate
 from torchsym.models import GPSymbolClassifier
 
 __all__ = [
@@ -102,8 +103,7 @@ def batched_runs(
     for q in range(queries + 1):
         idx = torch.stack(chosen, dim=-1)  # R x n
         model.fit(Xb[idx], yb[idx])
-        p = model.predict_proba(data.X_test)
-        rates[q] = ((p > 0.5) == data.y_test.bool()).to(Xb.dtype).mean(-1)
+        rates[q] = classification_rate(model, data.X_test, data.y_test)
         if q == queries:
             break
         cand = _draw(available, candidates, g)  # R x C

@@ -68,8 +68,8 @@ def classification_rate(model: GPSymbolClassifier, X: Tensor, y: Tensor) -> Tens
     Returns:
         The rate, shape ``batch``.
     """
-    p = model.predict_proba(X)
-    return ((p > 0.5) == y.to(torch.bool)).to(p.dtype).mean(-1)
+    right = model.predict(X) == y.to(device=X.device, dtype=torch.bool)
+    return right.to(X.dtype).mean(-1)
 
 
 class ActiveLearner:

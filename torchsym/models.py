@@ -39,8 +39,10 @@ Gamma priors instead.
 
 from __future__ import annotations
 
+import math
 import os
 import pickle
+from collections.abc import Callable
 from typing import Any
 
 import gpytorch
@@ -375,7 +377,7 @@ class GPSymbolClassifier(torch.nn.Module):
 
         else:
             # fixed kernel: K_ZZ and its Cholesky factor are constants, so the ELBO is a cheap
-            # function of (m, chol S) alone; equal to GPyTorch's VariationalELBO (tested)
+            # function of (m, chol S) alone; GPyTorch's VariationalELBO with an exact log Phi
             with torch.no_grad():
                 L = self._chol(Z)
             objective = lambda: self.elbo_fixed(L, y).sum()  # noqa: E731
@@ -393,7 +395,7 @@ class GPSymbolClassifier(torch.nn.Module):
         return torch.linalg.cholesky(kzz + self.config["jitter"] * eye)
 
     def elbo_fixed(self, L: Tensor, y: Tensor) -> Tensor:
-        """The ELBO per data point, as GPyTorch's ``VariationalELBO`` computes it.
+        """The ELBO per data point, as GPyTorch's ``VariationalELBO`` computes it (exact log Phi).
 
         With inducing points at the training inputs and whitening, ``q(f) = N(L m, L S L^T)``
         at the training inputs; the expected log-likelihood uses GPyTorch's Gauss–Hermite
@@ -414,22 +416,46 @@ class GPSymbolClassifier(torch.nn.Module):
         mean = (L @ m.unsqueeze(-1)).squeeze(-1)
         LC = L @ C
         var = (LC * LC).sum(-1) + self.config["jitter"]
-        f = torch.distributions.Normal(mean, var.sqrt())
         sign = 2.0 * y - 1.0
-        # as BernoulliLikelihood.expected_log_prob: log Phi((2y - 1) f), unclamped
-        ell = self.likelihood.quadrature(
-            lambda fs: gpytorch.functions.log_normal_cdf(fs * sign), f
-        ).sum(-1)
+        # as BernoulliLikelihood.expected_log_prob: Gauss-Hermite quadrature (GPyTorch's own
+        # nodes and weights) of log Phi((2y - 1) f), with torch's log_ndtr in place of
+        # GPyTorch's log_normal_cdf (the same function, several times faster under autograd)
+        quad = self.likelihood.quadrature
+        shape = (-1,) + (1,) * mean.dim()
+        nodes = quad.locations.to(mean).reshape(shape)
+        weights = quad.weights.to(mean).reshape(shape) / math.sqrt(math.pi)
+        fs = torch.sqrt(2.0 * var) * nodes + mean
+        ell = (weights * torch.special.log_ndtr(fs * sign)).sum(0).sum(-1)
         diag = torch.diagonal(C, dim1=-2, dim2=-1)
         kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - n - 2 * diag.abs().log().sum(-1))
         return (ell - kl) / n
 
     def kernel(self, A: Tensor, B: Tensor) -> Tensor:
-        """The kernel ``s2 exp(-|a - b|^2_ls / 2)`` on standardised inputs, ``batch x N x K``."""
+        """The kernel ``s2 exp(-|a - b|^2_ls / 2)`` on standardised inputs.
+
+        Args:
+            A: ``batch x N x d`` or ``N x d`` (shared by every batch member).
+            B: ``batch x K x d`` or ``K x d``.
+
+        Returns:
+            ``batch x N x K`` (``N x K`` when both inputs and the kernel are unbatched).
+        """
         k = self._gp().covar_module
-        ls = k.base_kernel.lengthscale  # batch x 1 x d
-        d = torch.cdist(A / ls, B / ls, compute_mode="use_mm_for_euclid_dist")
-        return k.outputscale[..., None, None] * torch.exp(-0.5 * d.square())
+        A, B = self._scaled(A), self._scaled(B)
+        # -|a - b|^2 / 2 + log s2 = a.b - (|a|^2 / 2 - log s2) - |b|^2 / 2: one matrix product
+        # (a shared 2-D input meets all batch members in one product, not a copy per member),
+        # then passes in place, capped at log s2 (the value at a = b) against round-off
+        log_s2 = k.outputscale.log()[..., None, None]
+        t = (A @ B.transpose(-1, -2)) - (0.5 * (A * A).sum(-1, keepdim=True) - log_s2)
+        t.sub_(0.5 * (B * B).sum(-1).unsqueeze(-2))
+        return t.clamp_(max=log_s2).exp_()
+
+    def _scaled(self, X: Tensor) -> Tensor:
+        """Inputs divided by the lengthscales; a shared one when hyperparameters are fixed."""
+        ls = self._gp().covar_module.base_kernel.lengthscale  # batch x 1 x d
+        if not self.config["learn_hyperparameters"]:
+            ls = ls.reshape(-1, ls.shape[-1])[0]  # fixed: the same for every member
+        return X / ls
 
     # ----------------------------------------------------------------- posterior
     def _terms(self) -> tuple[Tensor, ...]:
@@ -454,12 +480,15 @@ class GPSymbolClassifier(torch.nn.Module):
         return self._cache  # type: ignore[return-value]
 
     def _prepare(self, X: Tensor, name: str = "X") -> Tensor:
+        """Checked, standardised inputs: ``N x d`` (shared by the batch) or ``batch x N x d``."""
         check_features(X, name, self.dim)
-        X = X.to(self.train_X)
         batch = self.batch_shape
-        if X.dim() == 2 and len(batch):
-            X = X.expand(*batch, *X.shape)
-        return X
+        if X.dim() > 2 and X.shape[:-2] != batch:
+            raise ValueError(
+                f"{name} has batch shape {tuple(X.shape[:-2])} but the classifier has "
+                f"{tuple(batch)}; give {name} as N x d or {(*batch, 'N', 'd')}"
+            )
+        return self._standardize(X.to(self.train_X))
 
     def marginals(self, X: Tensor) -> tuple[Tensor, Tensor]:
         """Posterior mean and variance of the latent ``f`` at each input.
@@ -470,6 +499,9 @@ class GPSymbolClassifier(torch.nn.Module):
         Returns:
             ``(mean, variance)``, each ``batch x N``.
         """
+        return self._marginals(X, variance=True)  # type: ignore[return-value]
+
+    def _marginals(self, X: Tensor, variance: bool) -> tuple[Tensor, Tensor | None]:
         X = self._prepare(X)
         Z, _, _, _, a, B = self._terms()
         kxx = self._gp().covar_module.outputscale[..., None] + self.config["jitter"]
@@ -477,10 +509,14 @@ class GPSymbolClassifier(torch.nn.Module):
         with torch.no_grad():
             # chunks of inputs keep the batch x n x chunk temporaries small (memory bound)
             for Xc in X.split(self.chunk_size, dim=-2):
-                k = self.kernel(Z, self._standardize(Xc))  # batch x n x chunk
-                means.append((k * a.unsqueeze(-1)).sum(-2))
-                variances.append(kxx + (k * (B @ k)).sum(-2))
-        return torch.cat(means, -1), torch.cat(variances, -1).clamp(min=1e-12)
+                k = self.kernel(Z, Xc)  # batch x n x chunk
+                means.append((a.unsqueeze(-2) @ k).squeeze(-2))
+                if variance:
+                    variances.append(kxx + (k * (B @ k)).sum(-2))
+        mean = torch.cat(means, -1)
+        if not variance:
+            return mean, None
+        return mean, torch.cat(variances, -1).clamp(min=1e-12)
 
     def cross_covariance(self, X1: Tensor, X2: Tensor) -> Tensor:
         """Posterior covariance of the latent values at two sets of inputs.
@@ -492,13 +528,31 @@ class GPSymbolClassifier(torch.nn.Module):
         Returns:
             ``Cov[f(X1), f(X2)]``, shape ``batch x N x K``.
         """
-        X1, X2 = self._prepare(X1, "X1"), self._prepare(X2, "X2")
+        return self.cross_covariance_with(X2)(X1)
+
+    def cross_covariance_with(self, X2: Tensor) -> Callable[[Tensor], Tensor]:
+        """``X1 -> Cov[f(X1), f(X2)]``, with the ``X2`` side (checks, kernel, ``B k``) done once.
+
+        ``Cov = k(X1, X2) + k(Z, X1)^T B k(Z, X2)``; scoring many chunks of candidates against
+        one reference set reuses ``B k(Z, X2)``.
+
+        Args:
+            X2: Features, ``K x d`` or ``R x K x d``.
+
+        Returns:
+            A function of ``X1`` (``N x d`` or ``R x N x d``) returning ``batch x N x K``.
+        """
+        X2 = self._prepare(X2, "X2")
         Z, _, _, _, _, B = self._terms()
         with torch.no_grad():
-            k1 = self.kernel(Z, self._standardize(X1))
-            k2 = self.kernel(Z, self._standardize(X2))
-            k12 = self.kernel(self._standardize(X1), self._standardize(X2))
-            return k12 + k1.transpose(-1, -2) @ (B @ k2)
+            Bk2 = B @ self.kernel(Z, X2)  # batch x n x K
+
+        def cov(X1: Tensor) -> Tensor:
+            X1 = self._prepare(X1, "X1")
+            with torch.no_grad():
+                return self.kernel(X1, X2) + self.kernel(Z, X1).transpose(-1, -2) @ Bk2
+
+        return cov
 
     def posterior(self, X: Tensor) -> MultivariateNormal:
         """The joint Gaussian posterior of the latent ``f`` at the inputs.
@@ -509,7 +563,6 @@ class GPSymbolClassifier(torch.nn.Module):
         Returns:
             A ``MultivariateNormal`` with batch shape ``batch`` and event shape ``N``.
         """
-        X = self._prepare(X)
         mean, _ = self.marginals(X)
         cov = self.cross_covariance(X, X)
         n = cov.shape[-1]
@@ -520,6 +573,15 @@ class GPSymbolClassifier(torch.nn.Module):
         """``P(y = 1 | x, D) = Phi(mu / sqrt(1 + s2))``, shape ``batch x N``."""
         mean, var = self.marginals(X)
         return torch.special.ndtr(mean / torch.sqrt(1.0 + var))
+
+    def predict(self, X: Tensor) -> Tensor:
+        """The class at threshold 0.5, ``P(y = 1 | x, D) > 0.5``, shape ``batch x N`` (bool).
+
+        ``Phi(mu / sqrt(1 + s2)) > 1/2`` exactly when ``mu > 0``, so only the posterior mean is
+        computed (no variances): about half the work of :meth:`predict_proba`.
+        """
+        mean, _ = self._marginals(X, variance=False)
+        return mean > 0
 
     # ----------------------------------------------------------------- persistence
     def state(self) -> dict[str, Any]:

@@ -414,3 +414,26 @@ def test_gpytorch_adapter_on_an_exact_gp():
     with torch.no_grad():
         joint = gp(torch.cat([X, ref]))
     assert_close(post.cross_covariance(X, ref), joint.covariance_matrix[:6, 6:])
+
+
+def test_global_score_same_with_and_without_the_reference_side_shortcut():
+    from torchsym.models import GPSymbolClassifier
+
+    g = torch.Generator().manual_seed(4)
+    X = torch.randn(2, 12, 3, generator=g, dtype=torch.float64)
+    y = (X[..., 0] > 0).double()
+    clf = GPSymbolClassifier(iterations=30).fit(X, y)
+
+    class Plain:  # marginals and cross_covariance only
+        def marginals(self, Xq):
+            return clf.marginals(Xq)
+
+        def cross_covariance(self, X1, X2):
+            return clf.cross_covariance(X1, X2)
+
+    cand = torch.randn(2, 40, 3, generator=g, dtype=torch.float64)
+    ref = torch.randn(25, 3, generator=g, dtype=torch.float64)
+    fast = GlobalEntropyReduction(clf, ref, chunk_size=7)(cand)
+    plain = GlobalEntropyReduction(Plain(), ref, chunk_size=7)(cand)
+    torch.testing.assert_close(fast, plain, atol=1e-12, rtol=0)
+    torch.testing.assert_close(clf.cross_covariance_with(ref)(cand), clf.cross_covariance(cand, ref))

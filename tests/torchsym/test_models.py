@@ -126,8 +126,8 @@ def test_elbo_fixed_equals_gpytorch_variational_elbo(outputscale, iterations, ba
 )
 def test_elbo_fixed_at_the_prior(outputscale):
     """Before any step (lr 0) q(u) is N(0, I): the KL term is zero and the ELBO per point is
-    E log Phi(f), f ~ N(0, s2 + jitter), the same for every label; GPyTorch's value and the
-    exact integral (scipy) agree with it."""
+    E log Phi(f), f ~ N(0, s2 + jitter), the same for every label; the exact integral (scipy)
+    and GPyTorch's value agree with it."""
     scipy_integrate = pytest.importorskip("scipy.integrate")
     special = pytest.importorskip("scipy.special")
     X, y = _data(n=10, seed=3)
@@ -146,10 +146,13 @@ def test_elbo_fixed_at_the_prior(outputscale):
         limit=500,
     )
     assert e.item() < math.log(0.5)  # Jensen
-    # the fast path uses GPyTorch's own 20-point Gauss-Hermite quadrature, so it equals
-    # VariationalELBO up to where the jitter goes; that quadrature is itself off the exact
-    # integral by ~3e-4 (s2 = 1) to ~1e-3 (s2 = 100), relative
-    assert_close(e, _gpytorch_elbo(clf, y), rtol=1e-6, atol=1e-9)
+    # the fast path uses GPyTorch's own 20-point Gauss-Hermite nodes with the exact log Phi
+    # (torch's log_ndtr); GPyTorch's VariationalELBO uses an approximate log Phi, off by up
+    # to 5e-5 near f = -2, so the two differ by up to 3e-4 relative (s2 = 1). The quadrature
+    # itself is off the exact integral by < 1e-6 (s2 <= 4) to ~1e-3 (s2 = 100), relative
+    assert_close(e, _gpytorch_elbo(clf, y), rtol=5e-4, atol=1e-9)
+    if outputscale <= 4.0:
+        assert_close(e.item(), exact, rtol=2e-6, atol=0)
     assert_close(e.item(), exact, rtol=2e-3, atol=0)
 
 
@@ -217,7 +220,7 @@ def test_batched_fit_of_identical_data_and_shared_inputs():
     pb = b.predict_proba(Xt)
     assert pb.shape == (4, 15)
     assert_close(pb, c.predict_proba(Xt).expand(4, -1), atol=1e-10, rtol=0)
-    assert_close(b.predict_proba(Xt.expand(4, -1, -1)), pb, atol=0, rtol=0)
+    assert_close(b.predict_proba(Xt.expand(4, -1, -1)), pb, atol=1e-12, rtol=0)
 
 
 def test_batched_learned_fit_equals_independent_fits():
@@ -632,3 +635,28 @@ def test_default_lengthscale_is_taken_at_each_fit(how):
     clf = clf.fit(X5, y) if how == "refit" else clf.clone_unfitted().fit(X5, y)
     lengthscale, _ = _hyper(clf)
     assert_close(lengthscale, torch.full((1, 5), math.sqrt(5), dtype=F64), atol=1e-6, rtol=0)
+
+
+def test_predict_is_predict_proba_at_one_half_and_shared_inputs_match_expanded():
+    X, y = _data(n=20, batch=(3,), seed=8)
+    clf = GPSymbolClassifier(iterations=40).fit(X, y)
+    Xt = _test_points(n=700)  # more than one chunk
+    p = clf.predict_proba(Xt)
+    assert clf.predict(Xt).dtype == torch.bool
+    assert torch.equal(clf.predict(Xt), p > 0.5)
+    mean, var = clf.marginals(Xt)
+    mean_e, var_e = clf.marginals(Xt.expand(3, -1, -1))
+    assert_close(mean, mean_e, atol=1e-12, rtol=0)
+    assert_close(var, var_e, atol=1e-12, rtol=0)
+
+
+def test_kernel_equals_the_rbf_formula_and_batch_mismatch_is_an_error():
+    X, y = _data(n=10, batch=(2,), seed=9)
+    clf = GPSymbolClassifier(lengthscale=torch.tensor([0.5, 2.0]), outputscale=3.0, iterations=5)
+    clf.fit(X, y)
+    A, B = _test_points(n=6), _test_points(n=4, seed=1)
+    ls = torch.tensor([0.5, 2.0], dtype=torch.float64)
+    want = 3.0 * torch.exp(-0.5 * (((A[:, None] - B[None]) / ls) ** 2).sum(-1))
+    assert_close(clf.kernel(A, B), want.expand(2, -1, -1), atol=1e-12, rtol=0)
+    with pytest.raises(ValueError, match="X has batch shape \\(5,\\) but the classifier has"):
+        clf.predict_proba(_test_points(n=4).expand(5, -1, -1))
