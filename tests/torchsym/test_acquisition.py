@@ -436,4 +436,5 @@ def test_global_score_same_with_and_without_the_reference_side_shortcut():
     fast = GlobalEntropyReduction(clf, ref, chunk_size=7)(cand)
     plain = GlobalEntropyReduction(Plain(), ref, chunk_size=7)(cand)
     torch.testing.assert_close(fast, plain, atol=1e-12, rtol=0)
-    torch.testing.assert_close(clf.cross_covariance_with(ref)(cand), clf.cross_covariance(cand, ref))
+    want = clf.cross_covariance(cand, ref)
+    torch.testing.assert_close(clf.cross_covariance_with(ref)(cand), want)
