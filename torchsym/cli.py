@@ -92,11 +92,14 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    bar = tqdm(total=len(symbols) * len(strategies) * a.queries, unit="query", file=sys.stderr)
+    bars: list[tqdm] = []  # made at the first query, after the arguments are checked
 
     def progress(sym: str, strat: str, q: int) -> None:
-        bar.set_description(f"{sym}/{strat}")
-        bar.update(1)
+        if not bars:
+            total = len(symbols) * len(strategies) * a.queries
+            bars.append(tqdm(total=total, unit="query", file=sys.stderr))
+        bars[0].set_description(f"{sym}/{strat}")
+        bars[0].update(1)
 
     try:
         out = run_experiment(
@@ -113,7 +116,8 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
             progress,
         )
     finally:
-        bar.close()
+        for bar in bars:
+            bar.close()
     print(f"wrote {out / 'curves.csv'}, {out / 'fig2.png'}, {out / 'config.json'}", file=sys.stderr)
     return 0
 
@@ -233,6 +237,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except FileNotFoundError as e:
         print(f"torchsym: error: no such file: {e.filename}", file=sys.stderr)
+        return 2
+    except (ValueError, KeyError, OSError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"torchsym {a.command}: error: {msg}", file=sys.stderr)
         return 2
 
 

@@ -143,8 +143,26 @@ def run_experiment(
 
     Returns:
         The output folder.
+
+    Raises:
+        ValueError: For sizes that do not fit together (naming the argument) or an output
+            path that is a file; checked before any work.
     """
+    for name, v in (("runs", runs), ("queries", queries), ("test", test), ("bank", bank)):
+        if v < 1:
+            raise ValueError(f"run_experiment: {name} must be >= 1, got {v}")
+    if not 1 <= candidates < bank - queries:
+        raise ValueError(
+            f"run_experiment: candidates ({candidates}) must be at least 1 and below bank "
+            f"({bank}) minus queries ({queries})"
+        )
+    if "global" in strategies and not 1 <= references <= bank:
+        raise ValueError(
+            f"run_experiment: references ({references}) must be between 1 and bank ({bank})"
+        )
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"run_experiment: output {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     config: dict[str, Any] = {
         "symbols": list(symbols),
