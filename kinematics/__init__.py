@@ -1,10 +1,21 @@
 """kinematics: the robot that builds the queried scenes (issue #4).
 
-A shipped URDF of a 7-DoF arm with a dexterous hand, differentiable forward kinematics through
-pytorch-kinematics, torch signed distances of the scene primitives and batched pick-and-place
-trajectory optimisation. It imports torch, pytorch_kinematics and scenegen. Nothing is
-exported yet: the package is reserved in the distribution so the import direction
-(``scenegen`` <- ``kinematics`` <- ``torchsym``) is fixed from the start.
+A shipped URDF of a 7-DoF arm with a three-finger hand (:mod:`kinematics.robot`: batched,
+differentiable forward kinematics through pytorch-kinematics, sphere proxies), torch signed
+distances of the scene primitives (:mod:`kinematics.sdf`) and independent validation of
+trajectories on exact geometry with python-fcl (:mod:`kinematics.validate`). Imports torch,
+pytorch_kinematics and scenegen, never torchsym.
 """
 
-__all__: list[str] = []
+from kinematics.robot import CollisionPrimitive, Robot, RobotDescriptionError
+from kinematics.sdf import SceneSDF
+from kinematics.validate import TrajectoryValidator, Validation
+
+__all__ = [
+    "CollisionPrimitive",
+    "Robot",
+    "RobotDescriptionError",
+    "SceneSDF",
+    "TrajectoryValidator",
+    "Validation",
+]

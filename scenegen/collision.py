@@ -26,6 +26,7 @@ __all__ = [
     "FCLBackend",
     "Penetration",
     "default_backend",
+    "fcl_parts",
     "penetrations",
     "signed_distance",
     "table_penetration",
@@ -46,7 +47,15 @@ class CollisionBackend(Protocol):
         ...
 
 
-def _fcl_parts(obj: SceneObject) -> list[fcl.CollisionObject]:
+def fcl_parts(obj: SceneObject) -> list[fcl.CollisionObject]:
+    """python-fcl collision objects of a scene object at its pose (a tray gives five boxes).
+
+    Args:
+        obj: The object.
+
+    Returns:
+        One ``fcl.CollisionObject`` per part, in world coordinates.
+    """
     r = obj.rotation
     s = obj.shape
     if isinstance(s, Ball):
@@ -115,7 +124,7 @@ class FCLBackend:
         When the objects touch or overlap both points are FCL's contact point.
         """
         best = (np.inf, np.zeros(3), np.zeros(3))
-        for pa, pb in itertools.product(_fcl_parts(a), _fcl_parts(b)):
+        for pa, pb in itertools.product(fcl_parts(a), fcl_parts(b)):
             r = self._pair(pa, pb)
             if r[0] < best[0]:
                 best = r

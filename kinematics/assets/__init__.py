@@ -1,0 +1,1 @@
+"""Package data of :mod:`kinematics`: the shipped robot description ``arm_hand.urdf``."""
