@@ -1,0 +1,282 @@
+"""Independent validation of planned trajectories on exact geometry (python-fcl).
+
+The planner (:mod:`kinematics.planning`) optimises against sphere proxies and torch signed
+distances; whatever it returns is checked here again on the robot's exact collision primitives
+and the scene's exact shapes, on a dense interpolation of the trajectory, and a plan that fails
+is reported as failed. The rules:
+
+- every joint of every swept configuration lies within its limits;
+- no robot primitive overlaps the table or a scene object, except the hand's links and the
+  object being grasped (its fingers close on it) or held;
+- a held object, carried rigidly by the palm, does not penetrate the table or another object by
+  more than :attr:`scenegen.tolerance.Tolerance.contact` (it touches its support when placed).
+
+Shapes: ``T`` waypoints, ``dof`` joints; poses are ``4 x 4`` homogeneous matrices (world frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import fcl
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import Tensor
+
+from kinematics.robot import Robot
+from scenegen.collision import fcl_parts
+from scenegen.scene import Scene, SceneObject
+from scenegen.tolerance import tol
+
+__all__ = ["Collision", "TrajectoryValidator", "Validation", "interpolate"]
+
+_TABLE = "table"
+
+
+@dataclasses.dataclass(frozen=True)
+class Collision:
+    """One overlap found on a swept configuration.
+
+    Attributes:
+        step: Index of the configuration in the interpolated trajectory.
+        part: The robot link, or ``"held:NAME"`` for the held object.
+        other: The scene object or ``"table"``.
+        depth: Penetration depth in metres where FCL reports one (0 if it does not).
+    """
+
+    step: int
+    part: str
+    other: str
+    depth: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Validation:
+    """The verdict on a trajectory.
+
+    Attributes:
+        ok: No collision and no joint beyond its limits.
+        collisions: The overlaps found (at most one per part and obstacle).
+        limit_violations: Swept configurations with a joint beyond its limits.
+        steps: Swept configurations checked.
+    """
+
+    ok: bool
+    collisions: tuple[Collision, ...]
+    limit_violations: int
+    steps: int
+
+    @property
+    def reason(self) -> str:
+        """Why the trajectory failed, in words (empty when it is fine)."""
+        if self.ok:
+            return ""
+        out = []
+        if self.limit_violations:
+            out.append(f"{self.limit_violations} configurations beyond the joint limits")
+        if self.collisions:
+            c = self.collisions[0]
+            out.append(
+                f"{len(self.collisions)} collisions, first {c.part} with {c.other} at step "
+                f"{c.step} (depth {c.depth * 1000:.1f} mm)"
+            )
+        return "; ".join(out)
+
+
+def interpolate(trajectory: Tensor, substeps: int) -> Tensor:
+    """Linear interpolation in joint space between consecutive waypoints.
+
+    Args:
+        trajectory: Waypoints, ``T x dof``.
+        substeps: Segments per waypoint interval (1 returns the waypoints).
+
+    Returns:
+        ``((T - 1) * substeps + 1) x dof`` configurations, the waypoints included.
+
+    Raises:
+        ValueError: For ``substeps < 1`` or a trajectory that is not ``T x dof``.
+    """
+    if substeps < 1:
+        raise ValueError(f"interpolate(): substeps must be >= 1, got {substeps}")
+    if trajectory.dim() != 2 or trajectory.shape[0] < 1:
+        raise ValueError(
+            f"interpolate(): trajectory must be T x dof, got {tuple(trajectory.shape)}"
+        )
+    if trajectory.shape[0] == 1:
+        return trajectory
+    a, b = trajectory[:-1], trajectory[1:]
+    s = torch.arange(substeps, dtype=trajectory.dtype, device=trajectory.device) / substeps
+    mid = a[:, None] + s[None, :, None] * (b - a)[:, None]  # (T-1) x substeps x dof
+    return torch.cat([mid.reshape(-1, trajectory.shape[1]), trajectory[-1:]], 0)
+
+
+def _fcl_geometry(kind: str, size: Sequence[float]) -> fcl.CollisionGeometry:
+    if kind == "box":
+        return fcl.Box(*size)
+    if kind == "cylinder":
+        return fcl.Cylinder(size[0], size[1])
+    return fcl.Sphere(size[0])
+
+
+def _bounding_radius(kind: str, size: Sequence[float]) -> float:
+    if kind == "box":
+        return 0.5 * float(np.linalg.norm(size))
+    if kind == "cylinder":
+        return float(np.hypot(size[0], 0.5 * size[1]))
+    return float(size[0])
+
+
+class TrajectoryValidator:
+    """Checks trajectories of one robot in one scene on exact geometry.
+
+    Args:
+        robot: The robot.
+        scene: The scene (its table is a slab ``table_thickness`` deep below ``z = 0``).
+        table_thickness: Depth of the table slab in metres.
+    """
+
+    def __init__(self, robot: Robot, scene: Scene, table_thickness: float = 0.05) -> None:
+        self.robot = robot
+        self.scene = scene
+        self._prims = []  # (link index, link name, is hand, local pose, fcl object, radius)
+        hand = robot.link_is_hand.cpu().numpy()
+        for i, (link, prims) in enumerate(robot.collision_geometry().items()):
+            for p in prims:
+                obj = fcl.CollisionObject(_fcl_geometry(p.kind, p.size), fcl.Transform())
+                r = _bounding_radius(p.kind, p.size)
+                self._prims.append((i, link, bool(hand[i]), np.asarray(p.pose), obj, r))
+        ex, ey = scene.table.extents
+        slab = fcl.CollisionObject(
+            fcl.Box(float(ex), float(ey), table_thickness),
+            fcl.Transform(np.eye(3), np.array([0.0, 0.0, -0.5 * table_thickness])),
+        )
+        self._obstacles: dict[str, list[fcl.CollisionObject]] = {_TABLE: [slab]}
+        self._centres: dict[str, tuple[NDArray[np.float64], float]] = {
+            _TABLE: (np.array([0.0, 0.0, -0.5 * table_thickness]), 0.5 * float(np.hypot(ex, ey)))
+        }
+        for o in scene.objects:
+            self._obstacles[o.name] = fcl_parts(o)
+            self._centres[o.name] = (np.asarray(o.position), _object_radius(o))
+        self._creq = fcl.CollisionRequest(num_max_contacts=4, enable_contact=True)
+
+    def validate(
+        self,
+        trajectory: Tensor,
+        grasped: str | None = None,
+        held: tuple[str, NDArray[np.float64]] | None = None,
+        substeps: int = 4,
+    ) -> Validation:
+        """Check a trajectory.
+
+        Args:
+            trajectory: Waypoints, ``T x dof``.
+            grasped: An object the hand may touch (the one being grasped).
+            held: ``(name, palm_T_object)``: an object carried by the palm (its pose is
+                ``palm_pose(q) @ palm_T_object``); its place in the scene is left empty.
+            substeps: Interpolation segments per waypoint interval.
+
+        Returns:
+            The verdict.
+        """
+        if trajectory.dim() != 2 or trajectory.shape[-1] != self.robot.dof:
+            raise ValueError(
+                f"validate(): trajectory must be T x {self.robot.dof}, got "
+                f"{tuple(trajectory.shape)}"
+            )
+        q = interpolate(trajectory.detach(), substeps)
+        lo, hi = self.robot.lower.to(q), self.robot.upper.to(q)
+        eps = 1e-9
+        limit_violations = int(((q < lo - eps) | (q > hi + eps)).any(-1).sum())
+        with torch.no_grad():
+            poses = self.robot.forward(q).double().cpu().numpy()  # S x L x 4 x 4
+        held_name = held[0] if held is not None else None
+        if held is not None:
+            palm = self.robot.link_index(self.robot.palm_name)
+            held_obj = self.scene[held[0]]
+            held_local = _local_parts(held_obj)
+            held_radius = _object_radius(held_obj)
+        found: dict[tuple[str, str], Collision] = {}
+        for step in range(q.shape[0]):
+            for li, link, is_hand, local, obj, r in self._prims:
+                world = poses[step, li] @ local
+                obj.setTransform(fcl.Transform(world[:3, :3], world[:3, 3]))
+                for name, parts in self._obstacles.items():
+                    if name == held_name or (is_hand and name == grasped):
+                        continue
+                    if (link, name) in found or not self._near(world[:3, 3], r, name):
+                        continue
+                    if any(self._overlap(obj, p)[0] for p in parts):
+                        found[(link, name)] = Collision(step, link, name, 0.0)
+            if held is None:
+                continue
+            T = poses[step, palm] @ held[1]
+            for name, parts in self._obstacles.items():
+                key = (f"held:{held_name}", name)
+                if name == held_name or key in found:
+                    continue
+                if not self._near(T[:3, 3], held_radius, name):
+                    continue
+                depth = 0.0
+                for moving, local_pose in held_local:
+                    w = T @ local_pose
+                    moving.setTransform(fcl.Transform(w[:3, :3], w[:3, 3]))
+                    for p in parts:
+                        hit, d = self._overlap(moving, p)
+                        if hit:
+                            depth = max(depth, d)
+                if depth > tol.contact:
+                    found[key] = Collision(step, key[0], name, depth)
+            # the robot's arm must not touch the held object either
+            for li, link, is_hand, local, obj, r in self._prims:
+                if is_hand:
+                    continue
+                world = poses[step, li] @ local
+                obj.setTransform(fcl.Transform(world[:3, :3], world[:3, 3]))
+                key = (link, f"held:{held_name}")
+                if key in found or np.linalg.norm(world[:3, 3] - T[:3, 3]) > r + held_radius:
+                    continue
+                for moving, local_pose in held_local:
+                    w = T @ local_pose
+                    moving.setTransform(fcl.Transform(w[:3, :3], w[:3, 3]))
+                    if self._overlap(obj, moving)[0]:
+                        found[key] = Collision(step, link, key[1], 0.0)
+                        break
+        collisions = tuple(sorted(found.values(), key=lambda c: c.step))
+        return Validation(
+            ok=not collisions and limit_violations == 0,
+            collisions=collisions,
+            limit_violations=limit_violations,
+            steps=int(q.shape[0]),
+        )
+
+    def _near(self, centre: NDArray[np.float64], radius: float, name: str) -> bool:
+        c, r = self._centres[name]
+        if name == _TABLE:  # a slab: compare heights, not a bounding sphere
+            return bool(centre[2] - radius < 0.0)
+        return bool(np.linalg.norm(centre - c) <= radius + r)
+
+    def _overlap(self, a: fcl.CollisionObject, b: fcl.CollisionObject) -> tuple[bool, float]:
+        res = fcl.CollisionResult()
+        if fcl.collide(a, b, self._creq, res) == 0:
+            return False, 0.0
+        depth = max((abs(float(c.penetration_depth)) for c in res.contacts), default=0.0)
+        return True, depth
+
+
+def _object_radius(obj: SceneObject) -> float:
+    return float(np.linalg.norm(obj.shape.half_extents()))
+
+
+def _local_parts(obj: SceneObject) -> list[tuple[fcl.CollisionObject, NDArray[np.float64]]]:
+    """FCL parts of the object placed at the origin, with their poses in the object's frame."""
+    at_origin = dataclasses.replace(obj, position=np.zeros(3), quaternion=np.array([1.0, 0, 0, 0]))
+    out = []
+    for part in fcl_parts(at_origin):
+        t = part.getTransform()
+        local = np.eye(4)
+        local[:3, :3] = np.asarray(t.getRotation())
+        local[:3, 3] = np.asarray(t.getTranslation())
+        out.append((part, local))
+    return out
