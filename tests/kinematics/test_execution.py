@@ -1,0 +1,490 @@
+"""Tests of kinematics.execution: noisy execution, settling, perception and build sequencing.
+
+The sequencing tests use a fake planner whose plans always succeed and release the object
+exactly at the asked pose, so they do not depend on the real planner.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from kinematics.execution import (
+    BuildConfig,
+    NoiseModel,
+    SettleConfig,
+    build,
+    execute,
+    mujoco_available,
+    object_pose,
+    pose_error,
+    sense,
+    settle_scene,
+)
+from scenegen.collision import penetrations
+from scenegen.oracles import on
+from scenegen.samplers import sample_scenes
+from scenegen.scene import Scene, SceneObject
+from scenegen.shapes import Ball, Box, Cylinder, Tray
+from scenegen.stability import check_steady
+from scenegen.transforms import quat_from_axis_angle, quat_to_matrix
+
+ANALYTIC = SettleConfig(method="analytic")
+CFG = BuildConfig(settle=ANALYTIC)
+ROBOT = object()  # the fake planner only checks that it is passed through
+
+
+# ------------------------------------------------------------------------------- helpers
+@dataclasses.dataclass
+class FakePlan:
+    placed_pose: np.ndarray
+    success: bool = True
+    reason: str = ""
+    seconds: float = 0.001
+
+
+class FakePlanner:
+    """Succeeds (releasing exactly at the target) except for the names in ``fail``."""
+
+    def __init__(self, fail: tuple[str, ...] = ()) -> None:
+        self.fail = fail
+        self.calls: list[tuple[str, np.ndarray, Scene]] = []
+
+    def __call__(self, robot, scene, obj, target_pose, q_start=None, config=None):
+        assert robot is ROBOT
+        self.calls.append((obj, np.array(target_pose), scene))
+        if obj in self.fail:
+            return FakePlan(np.array(target_pose), success=False, reason="unreachable")
+        return FakePlan(np.array(target_pose))
+
+
+def yaw_q(angle: float) -> np.ndarray:
+    return quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), angle)
+
+
+def box(name, extents, xy, bottom=0.0, yaw=0.0) -> SceneObject:
+    e = tuple(float(v) for v in extents)
+    return SceneObject(name, Box(e), np.array([xy[0], xy[1], bottom + 0.5 * e[2]]), yaw_q(yaw))
+
+
+def pose_at(obj: SceneObject, xy, bottom: float, yaw: float | None = None) -> np.ndarray:
+    m = object_pose(obj)
+    if yaw is not None:
+        m[:3, :3] = quat_to_matrix(yaw_q(yaw))
+    m[:3, 3] = [xy[0], xy[1], bottom + obj.world_half_extents()[2]]
+    return m
+
+
+def assert_clean(scene: Scene) -> None:
+    report = check_steady(scene)
+    assert report.steady, str(report.issues)
+    assert not penetrations(scene)
+
+
+def tower() -> tuple[Scene, SceneObject, SceneObject]:
+    b = box("B", (0.07, 0.07, 0.06), (0.0, 0.0))
+    a = box("A", (0.05, 0.05, 0.05), (0.0, 0.0), bottom=0.06)
+    return Scene((a, b)), a, b
+
+
+def sampled_pair(seed: int) -> tuple[Scene, Scene]:
+    start = next(sample_scenes("on", 1, seed=seed))
+    target = next(sample_scenes("on", 1, seed=1000 + seed, objects=start.objects))
+    return start, target
+
+
+def ops(result) -> list[tuple[str, str]]:
+    return [(op.object, op.purpose) for op in result.operations]
+
+
+# ------------------------------------------------------------------------------- noise model
+def test_noise_model_defaults_none_and_validation():
+    n = NoiseModel()
+    assert 0.003 <= n.place_sigma_xy <= 0.005
+    assert 0.0 < n.grasp_failure < 0.1
+    assert 0.002 <= n.sense_sigma_position <= 0.003
+    z = NoiseModel.none()
+    assert all(getattr(z, f.name) == 0.0 for f in dataclasses.fields(z))
+    with pytest.raises(ValueError, match="place_sigma_xy"):
+        NoiseModel(place_sigma_xy=-1.0)
+    with pytest.raises(ValueError, match="grasp_failure"):
+        NoiseModel(grasp_failure=1.5)
+    with pytest.raises(ValueError, match="sense_sigma_rotation"):
+        NoiseModel(sense_sigma_rotation=math.nan)
+    with pytest.raises(ValueError, match="method"):
+        SettleConfig(method="bullet")
+    with pytest.raises(ValueError, match="max_attempts"):
+        BuildConfig(max_attempts=0)
+
+
+# ------------------------------------------------------------------------------- execute
+def test_placement_noise_statistics():
+    s = Scene((box("b1", (0.05, 0.04, 0.06), (-0.2, 0.0)),))
+    noise = NoiseModel(place_sigma_xy=0.004, place_sigma_yaw=math.radians(3.0), grasp_failure=0.0)
+    target = pose_at(s["b1"], (0.2, 0.1), 0.0, yaw=0.3)
+    plan = FakePlan(target)
+    g = np.random.default_rng(7)
+    n = 600
+    d = np.empty((n, 3))
+    for i in range(n):
+        out, rec = execute(s, plan, "b1", noise, g, settle=ANALYTIC)
+        achieved = out["b1"]
+        d[i, :2] = achieved.position[:2] - target[:2, 3]
+        r = target[:3, :3].T @ achieved.rotation  # a pure yaw
+        d[i, 2] = math.atan2(r[1, 0], r[0, 0])
+        assert achieved.position[2] == target[2, 3]
+        assert rec.settle is not None and rec.settle.moved == ()
+        assert_allclose(rec.position_error, np.hypot(*d[i, :2]), atol=1e-12)
+        assert_allclose(rec.control_noise, d[i], atol=1e-9)
+    sigma = np.array([0.004, 0.004, math.radians(3.0)])
+    assert_allclose(d.std(axis=0), sigma, rtol=0.1)  # std error of a std: 1/sqrt(2n) ~ 3%
+    assert np.all(np.abs(d.mean(axis=0)) < 4 * sigma / math.sqrt(n))
+
+
+def test_grasp_failure_rate_and_failed_grasp_leaves_the_object():
+    s = Scene((box("b1", (0.05, 0.05, 0.05), (0.0, 0.0)),))
+    plan = FakePlan(pose_at(s["b1"], (0.2, 0.0), 0.0))
+    noise = NoiseModel(grasp_failure=0.2)
+    g = np.random.default_rng(3)
+    n = 2000
+    failed = 0
+    for _ in range(n):
+        out, rec = execute(s, plan, "b1", noise, g, settle=ANALYTIC)
+        if rec.grasp_failed:
+            failed += 1
+            assert out is s and not rec.success and rec.released_pose is None
+            assert_array_equal(rec.achieved_pose, object_pose(s["b1"]))
+        else:
+            assert_allclose(out["b1"].position[:2], [0.2, 0.0], atol=0.03)
+    assert abs(failed / n - 0.2) < 4 * math.sqrt(0.2 * 0.8 / n)
+
+
+def test_none_noise_execute_is_exact():
+    s = Scene((box("b1", (0.05, 0.05, 0.05), (0.0, 0.0)),))
+    target = pose_at(s["b1"], (0.1, -0.1), 0.0, yaw=0.4)
+    out, rec = execute(s, FakePlan(target), "b1", NoiseModel.none(), np.random.default_rng(0))
+    assert_allclose(object_pose(out["b1"]), target, atol=1e-15, rtol=0)
+    assert rec.position_error == 0.0 and rec.rotation_error < 1e-7
+
+
+def test_execute_bad_input_names_the_argument():
+    s = Scene((box("b1", (0.05, 0.05, 0.05), (0.0, 0.0)),))
+    ok = FakePlan(pose_at(s["b1"], (0.1, 0.0), 0.0))
+    g = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="obj: no object named 'zz'"):
+        execute(s, ok, "zz", NoiseModel(), g)
+    with pytest.raises(ValueError, match="plan: a failed plan"):
+        execute(s, FakePlan(ok.placed_pose, success=False, reason="x"), "b1", NoiseModel(), g)
+    with pytest.raises(ValueError, match=r"plan\.placed_pose"):
+        execute(s, FakePlan(np.eye(3)), "b1", NoiseModel(), g)
+    with pytest.raises(TypeError, match="noise"):
+        execute(s, ok, "b1", 0.01, g)
+    with pytest.raises(TypeError, match="rng"):
+        execute(s, ok, "b1", NoiseModel(), 0)
+    with pytest.raises(ValueError, match="released"):
+        settle_scene(s, "zz", ANALYTIC)
+
+
+# ------------------------------------------------------------------------------- settling
+def _release(scene: Scene, name: str, pose: np.ndarray, settle: SettleConfig = ANALYTIC):
+    return execute(
+        scene, FakePlan(pose), name, NoiseModel.none(), np.random.default_rng(0), settle=settle
+    )
+
+
+def test_settle_drops_a_floating_object_onto_what_is_below():
+    base = box("B", (0.08, 0.08, 0.06), (0.0, 0.0))
+    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
+    s = Scene((base, a))
+    out, rec = _release(s, "A", pose_at(a, (0.01, 0.0), 0.10))  # 4 cm above B's top
+    assert_clean(out)
+    assert_allclose(out["A"].bottom_z(), 0.06, atol=1e-12)
+    assert_allclose(out["A"].position[:2], [0.01, 0.0], atol=1e-12)
+    assert check_steady(out).supports["A"] == ("B",)
+    assert rec.settle.moved == ("A",) and "dropped" in rec.settle.events[0]
+    out, _ = _release(s, "A", pose_at(a, (0.3, 0.2), 0.03))  # above the bare table
+    assert_allclose(out["A"].bottom_z(), 0.0, atol=1e-12)
+    assert_clean(out)
+
+
+def test_settle_topples_an_overhanging_object_to_a_free_table_spot():
+    base = box("B", (0.06, 0.06, 0.06), (0.0, 0.0))
+    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
+    s = Scene((base, a))
+    out, rec = _release(s, "A", pose_at(a, (0.045, 0.0), 0.06))  # centre 15 mm beyond B's edge
+    assert_clean(out)
+    assert out["A"].bottom_z() == pytest.approx(0.0, abs=1e-12)
+    assert np.linalg.norm(out["A"].position[:2] - [0.045, 0.0]) < 0.06  # fell next to B
+    assert out["B"] == base and rec.settle.moved == ("A",)
+    assert any("fell" in e for e in rec.settle.events)
+
+
+def test_settle_pushes_a_penetrating_object_aside():
+    c = box("C", (0.06, 0.06, 0.06), (0.0, 0.0))
+    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
+    s = Scene((c, a))
+    out, _ = _release(s, "A", pose_at(a, (0.05, 0.0), 0.0))  # 5 mm into C
+    assert_clean(out)
+    assert out["C"] == c
+    assert np.linalg.norm(out["A"].position[:2] - [0.05, 0.0]) < 0.02
+
+
+def test_settle_object_on_a_ball_falls_and_what_loses_its_support_drops():
+    ball = SceneObject("s1", Ball(0.03), np.array([0.0, 0.0, 0.03]))
+    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
+    out, _ = _release(Scene((ball, a)), "A", pose_at(a, (0.0, 0.0), 0.06))
+    assert_clean(out)
+    assert out["A"].bottom_z() == pytest.approx(0.0, abs=1e-12)
+    # removing a support from under a stack: what it carried drops onto the table
+    s, _, bottom = tower()
+    out, rec = _release(s, "B", pose_at(bottom, (0.3, 0.2), 0.0))
+    assert_clean(out)
+    assert out["A"].bottom_z() == pytest.approx(0.0, abs=1e-12)
+    assert rec.settle.moved == ("A",)  # B stays where it was released
+
+
+def test_settle_never_leaves_floating_or_penetrating_objects():
+    g = np.random.default_rng(11)
+    for k in range(25):
+        scene = next(sample_scenes("on", 1, seed=k))
+        name = scene.names[int(g.integers(len(scene)))]
+        o = scene[name]
+        q = quat_to_matrix(quat_from_axis_angle(g.normal(size=3), g.uniform(0, math.pi)))
+        pose = np.eye(4)
+        pose[:3, :3] = q if k % 2 else object_pose(o)[:3, :3]  # half tilted at random
+        pose[:3, 3] = [*g.uniform(-0.35, 0.35, size=2), g.uniform(0.0, 0.2)]
+        out, _ = _release(scene, name, pose)
+        assert_clean(out)
+        assert set(out.names) == set(scene.names)
+
+
+@pytest.mark.physics
+def test_settle_with_mujoco_uses_the_simulated_poses():
+    pytest.importorskip("mujoco")
+    mj = SettleConfig(method="mujoco")
+    base = box("B", (0.08, 0.08, 0.06), (0.0, 0.0))
+    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
+    s = Scene((base, a))
+    steady_pose = pose_at(a, (0.2, 0.1), 0.0)
+    out, rec = _release(s, "A", steady_pose, mj)  # steady as released: poses kept exactly
+    assert rec.settle.method == "mujoco" and rec.settle.moved == ()
+    assert_allclose(object_pose(out["A"]), steady_pose, atol=1e-15, rtol=0)
+    out, rec = _release(s, "A", pose_at(a, (0.01, 0.0), 0.09), mj)  # 3 cm above B
+    assert rec.settle.method == "mujoco" and "A" in rec.settle.moved
+    assert_clean(out)
+    assert out["A"].bottom_z() == pytest.approx(0.06, abs=1e-3)
+    out, _ = _release(s, "A", pose_at(a, (0.05, 0.0), 0.06), mj)  # overhangs by 1 cm: tips
+    assert_clean(out)
+
+
+def test_auto_settle_without_mujoco_is_analytic_and_mujoco_method_says_how_to_install(
+    monkeypatch,
+):
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # makes `import mujoco` fail
+    assert not mujoco_available()
+    s = Scene((box("A", (0.05, 0.05, 0.05), (0.0, 0.0), bottom=0.02),))
+    out, outcome = settle_scene(s, "A", SettleConfig(method="auto"))
+    assert outcome.method == "analytic" and outcome.moved == ("A",)
+    assert_clean(out)
+    with pytest.raises(ImportError, match="physics"):
+        settle_scene(s, "A", SettleConfig(method="mujoco"))
+
+
+# ------------------------------------------------------------------------------- sense
+def test_sensed_differs_from_built_by_the_perception_noise():
+    scene = next(sample_scenes("on", 1, seed=2))
+    noise = NoiseModel(sense_sigma_position=0.0025, sense_sigma_rotation=math.radians(1.5))
+    g = np.random.default_rng(5)
+    dp, ang = [], []
+    for _ in range(300):
+        seen = sense(scene, noise, g)
+        assert seen.names == scene.names and seen.table == scene.table
+        for a, b in zip(scene, seen, strict=True):
+            dp.append(b.position - a.position)
+            ang.append(math.acos(min(1.0, 0.5 * (np.trace(a.rotation.T @ b.rotation) - 1))))
+    dp = np.array(dp)
+    assert_allclose(dp.std(axis=0), 0.0025, rtol=0.1)
+    # the angle of a rotation vector N(0, s^2 I_3) is Maxwell distributed: mean 2 s sqrt(2/pi)
+    s = math.radians(1.5)
+    assert_allclose(np.mean(ang), 2 * s * math.sqrt(2 / math.pi), rtol=0.1)
+    assert sense(scene, NoiseModel.none(), g) == scene
+
+
+# ------------------------------------------------------------------------------- symmetry
+def test_pose_error_respects_the_shape_symmetry():
+    flip = quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), math.pi)
+    b = SceneObject("b", Box((0.04, 0.05, 0.06)), np.zeros(3))
+    assert pose_error(b, b.moved(quaternion=yaw_q(math.pi)))[1] < 1e-7
+    assert pose_error(b, b.moved(quaternion=yaw_q(math.pi / 2)))[1] == pytest.approx(math.pi / 2)
+    assert pose_error(b, b.moved(quaternion=yaw_q(math.pi)), symmetric=False)[1] == pytest.approx(
+        math.pi
+    )
+    cube = SceneObject("c", Box((0.05, 0.05, 0.05)), np.zeros(3))
+    assert pose_error(cube, cube.moved(quaternion=yaw_q(math.pi / 2)))[1] < 1e-7
+    cyl = SceneObject("y", Cylinder(0.02, 0.1), np.zeros(3))
+    assert pose_error(cyl, cyl.moved(quaternion=flip))[1] < 1e-7
+    assert pose_error(cyl, cyl.moved(quaternion=yaw_q(1.0)))[1] < 1e-7
+    ball = SceneObject("s", Ball(0.03), np.zeros(3))
+    assert pose_error(ball, ball.moved(np.array([0.0, 0.0, 0.01]), flip)) == pytest.approx(
+        (0.01, 0.0)
+    )
+    tray = SceneObject("t", Tray((0.3, 0.2, 0.05), 0.01), np.zeros(3))
+    assert pose_error(tray, tray.moved(quaternion=flip))[1] == pytest.approx(math.pi)
+    assert pose_error(tray, tray.moved(quaternion=yaw_q(math.pi)))[1] < 1e-7
+
+
+# ------------------------------------------------------------------------------- build
+def test_tower_is_unstacked_before_it_is_restacked():
+    s, a, b = tower()  # A on B at the origin
+    target = Scene((a.moved(np.array([0.2, 0.1, 0.025])), b.moved(np.array([0.2, 0.1, 0.08]))))
+    planner = FakePlanner()
+    r = build(ROBOT, s, target, planner, NoiseModel.none(), config=CFG)
+    assert ops(r) == [("A", "place"), ("B", "place")]
+    assert r.success and r.failed_operations == 0 and r.unbuilt == ()
+    assert planner.calls[1][2]["A"] == r.built["A"]  # B was planned with A already in place
+    for n in ("A", "B"):
+        assert_array_equal(r.built[n].position, target[n].position)
+    assert check_steady(r.built).supports["B"] == ("A",)
+
+
+def test_tower_inverted_in_place_parks_both_then_rebuilds():
+    s, a, b = tower()
+    target = Scene((a.moved(np.array([0.0, 0.0, 0.025])), b.moved(np.array([0.0, 0.0, 0.08]))))
+    r = build(ROBOT, s, target, FakePlanner(), NoiseModel.none(), config=CFG)
+    assert ops(r) == [("A", "park"), ("B", "park"), ("A", "place"), ("B", "place")]
+    assert r.success
+    for op in r.operations[:2]:  # parked clear of the goal footprints (B's: 7 x 7 cm)
+        half = s[op.object].world_half_extents()[:2]
+        gap = np.max(np.abs(op.target_pose[:2, 3]) - half - 0.035)
+        assert gap >= CFG.park_clearance - 1e-9
+    for n in ("A", "B"):
+        assert pose_error(r.built[n], target[n]) == pytest.approx((0.0, 0.0), abs=1e-9)
+
+
+def test_blocker_with_a_free_target_moves_first():
+    a = box("A", (0.05, 0.05, 0.05), (-0.2, 0.0))
+    c = box("C", (0.06, 0.06, 0.06), (0.1, 0.0))  # sits where A must go
+    s = Scene((a, c))
+    target = Scene((a.moved(np.array([0.1, 0.0, 0.025])), c.moved(np.array([0.1, 0.2, 0.03]))))
+    r = build(ROBOT, s, target, FakePlanner(), NoiseModel.none(), config=CFG)
+    assert ops(r) == [("C", "place"), ("A", "place")]
+    assert r.success
+
+
+def test_objects_trading_places_park_one_blocker():
+    a = box("A", (0.05, 0.05, 0.05), (-0.1, 0.0))
+    c = box("C", (0.06, 0.06, 0.06), (0.1, 0.0))
+    s = Scene((a, c))
+    target = Scene((a.moved(np.array([0.1, 0.0, 0.025])), c.moved(np.array([-0.1, 0.0, 0.03]))))
+    r = build(ROBOT, s, target, FakePlanner(), NoiseModel.none(), config=CFG)
+    purposes = [p for _, p in ops(r)]
+    assert purposes == ["park", "place", "place"]
+    parked = r.operations[0]
+    assert ops(r)[2][0] == parked.object  # the parked one comes back last
+    assert r.success and r.unbuilt == ()
+    assert_clean(r.built)
+
+
+def test_objects_already_in_place_are_not_moved():
+    a = box("A", (0.05, 0.05, 0.05), (-0.1, 0.0))
+    c = box("C", (0.06, 0.06, 0.06), (0.1, 0.0))
+    s = Scene((a, c))
+    target = Scene((a, c.moved(np.array([0.1, 0.2, 0.03]))))
+    r = build(ROBOT, s, target, FakePlanner(), NoiseModel(), config=CFG)
+    assert [o for o, _ in ops(r)] == ["C"] or r.operations[0].grasp_failed
+    assert r.built["A"] == a
+
+
+@pytest.mark.parametrize("seed", [0, 2, 3])
+def test_none_noise_reproduces_the_sampled_target(seed):
+    start, target = sampled_pair(seed)
+    r = build(ROBOT, start, target, FakePlanner(), NoiseModel.none(), config=CFG)
+    assert r.success and r.failed_operations == 0
+    for n in target.names:
+        assert_array_equal(r.built[n].position, target[n].position)
+        assert pose_error(r.built[n], target[n])[1] < 1e-7
+    assert r.sensed == r.built
+    literal = BuildConfig(symmetric=False, settle=ANALYTIC)
+    r = build(ROBOT, start, target, FakePlanner(), NoiseModel.none(), config=literal)
+    for n in target.names:
+        assert_allclose(r.built[n].rotation, target[n].rotation, atol=1e-12, rtol=0)
+
+
+def test_noisy_build_is_steady_close_to_the_target_and_stacks_follow_their_support():
+    s, a, b = tower()
+    target = Scene((a.moved(np.array([0.2, 0.1, 0.025])), b.moved(np.array([0.2, 0.1, 0.08]))))
+    noise = NoiseModel(place_sigma_xy=0.004, grasp_failure=0.0)
+    for seed in range(8):
+        r = build(ROBOT, s, target, FakePlanner(), noise, np.random.default_rng(seed), config=CFG)
+        assert r.success
+        assert_clean(r.built)
+        assert on(r.built, "B", "A")
+        for op in r.operations:
+            assert op.planned_error < 0.03 and op.target_error < 0.03
+        assert r.sensed != r.built
+
+
+def test_build_is_deterministic_under_a_seed():
+    start, target = sampled_pair(4)
+    noise = NoiseModel(grasp_failure=0.2)
+
+    def run(seed):
+        return build(
+            ROBOT, start, target, FakePlanner(), noise, np.random.default_rng(seed), config=CFG
+        )
+
+    r1, r2, r3 = run(1), run(1), run(2)
+    assert r1.built == r2.built and r1.sensed == r2.sensed
+    assert ops(r1) == ops(r2)
+    assert [op.grasp_failed for op in r1.operations] == [op.grasp_failed for op in r2.operations]
+    assert r3.sensed != r1.sensed
+
+
+def test_grasp_failures_are_retried_and_counted():
+    s, a, b = tower()
+    target = Scene((a.moved(np.array([0.2, 0.1, 0.025])), b.moved(np.array([0.2, 0.1, 0.08]))))
+    noise = NoiseModel(place_sigma_xy=0.0, place_sigma_yaw=0.0, grasp_failure=0.5)
+    cfg = BuildConfig(max_attempts=10, settle=ANALYTIC)
+    r = build(ROBOT, s, target, FakePlanner(), noise, np.random.default_rng(3), config=cfg)
+    grasp_failures = sum(op.grasp_failed for op in r.operations)
+    assert grasp_failures > 0
+    assert r.failed_operations == grasp_failures
+    assert r.success
+    assert ops(r)[-1] == ("B", "place")
+
+
+def test_failed_plans_are_retried_then_skipped():
+    s, a, b = tower()
+    target = Scene((a.moved(np.array([0.2, 0.1, 0.025])), b.moved(np.array([0.2, 0.1, 0.08]))))
+    cfg = BuildConfig(max_attempts=2, settle=ANALYTIC)
+    r = build(ROBOT, s, target, FakePlanner(fail=("A",)), NoiseModel.none(), config=cfg)
+    assert ops(r) == [("A", "place"), ("A", "place")]  # B waits under A, never moved
+    assert not r.success and r.failed_operations == 2
+    assert r.given_up == ("A",) and set(r.unbuilt) == {"A", "B"}
+    assert all(not op.plan_success and op.plan_reason == "unreachable" for op in r.operations)
+    assert r.built == s
+    r = build(ROBOT, s, target, FakePlanner(), NoiseModel.none(), max_operations=1, config=cfg)
+    assert len(r.operations) == 1 and not r.success
+
+
+def test_build_bad_input_names_the_argument():
+    s, a, b = tower()
+    other = Scene((a, dataclasses.replace(b, name="Z")))
+    with pytest.raises(ValueError, match=r"target_scene.*missing \['B'\].*unknown \['Z'\]"):
+        build(ROBOT, s, other, FakePlanner())
+    bigger = Scene((a, dataclasses.replace(b, shape=Box((0.1, 0.1, 0.06)))))
+    with pytest.raises(ValueError, match="target_scene: object 'B' has shape"):
+        build(ROBOT, s, bigger, FakePlanner())
+    with pytest.raises(TypeError, match="target_scene"):
+        build(ROBOT, s, [a, b], FakePlanner())
+    with pytest.raises(ValueError, match="max_operations"):
+        build(ROBOT, s, s, FakePlanner(), max_operations=-1)
+    with pytest.raises(TypeError, match="rng"):
+        build(ROBOT, s, s, FakePlanner(), rng=3)
+    r = build(ROBOT, s, s, FakePlanner(), config=CFG)  # nothing to do
+    assert r.operations == () and r.success and r.built == s
