@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from scenegen.cli import OneLineParser, whole_number
 
@@ -46,14 +47,20 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument("--reference", type=_count, default=200, help="reference situations (global)")
     lp.add_argument("--test", type=_count, default=5000, help="test situations for the rate")
     lp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
+    lp.add_argument(
+        "--robot", action="store_true", help="the robot builds each query (experiment 2)"
+    )
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
     ep.add_argument("--symbols", default="upright,on,close", help="comma-separated")
     ep.add_argument("--strategies", default="random,local,global", help="comma-separated")
-    ep.add_argument("--runs", type=_count, default=1000)
+    ep.add_argument("--runs", type=_count, default=None, help="default 1000 (3 with --robot)")
     ep.add_argument("--queries", type=_count, default=20)
     ep.add_argument("--test", type=_count, default=5000, help="test situations per symbol")
     ep.add_argument("--bank", type=_count, default=5000, help="candidate bank per symbol")
-    ep.add_argument("--candidates", type=_count, default=100, help="fresh candidates per query")
+    ep.add_argument(
+        "--candidates", type=_count, default=None, help="per query: default 100 (30 with --robot)"
+    )
+    ep.add_argument("--robot", action="store_true", help="experiment 2: the robot builds queries")
     ep.add_argument("--references", type=_count, default=100, help="references (global)")
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
@@ -102,23 +109,40 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
         bars[0].update(1)
 
     try:
-        out = run_experiment(
-            a.output,
-            symbols,
-            strategies,
-            a.runs,
-            a.queries,
-            a.test,
-            a.bank,
-            a.candidates,
-            a.references,
-            a.seed,
-            progress,
-        )
+        if a.robot:
+            from torchsym.experiments import run_robot_experiment
+
+            out = run_robot_experiment(
+                a.output,
+                symbols,
+                strategies,
+                a.runs or 3,
+                a.queries,
+                a.test,
+                a.candidates or 30,
+                a.seed,
+                progress=progress,
+            )
+            files = ("builds.csv", "curves.csv", "fig3.png", "config.json")
+        else:
+            out = run_experiment(
+                a.output,
+                symbols,
+                strategies,
+                a.runs or 1000,
+                a.queries,
+                a.test,
+                a.bank,
+                a.candidates or 100,
+                a.references,
+                a.seed,
+                progress,
+            )
+            files = ("curves.csv", "fig2.png", "config.json")
     finally:
         for bar in bars:
             bar.close()
-    print(f"wrote {out / 'curves.csv'}, {out / 'fig2.png'}, {out / 'config.json'}", file=sys.stderr)
+    print(f"wrote {', '.join(str(out / f) for f in files)}", file=sys.stderr)
     return 0
 
 
@@ -159,6 +183,8 @@ def _cmd_learn(a: argparse.Namespace) -> int:
     X_test = fmap(test)
     y_test = torch.tensor([OracleTeacher(a.symbol).label(s) for s in test], dtype=X_test.dtype)
     symbol = Symbol(a.symbol, fmap.arity, fmap, symbol_classifier(a.symbol))
+    if a.robot:
+        return _learn_with_robot(a, symbol, teacher, X_test, y_test, out, t0)
     ref = None
     if a.strategy == "global":
         g = torch.Generator().manual_seed(a.seed)
@@ -181,6 +207,48 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         )
         symbol.save(out)  # after every answer: an interrupted run keeps what it learned
     symbol.save(out)
+    print(
+        f"saved {out}; final test rate {rate:.3f} ({time.perf_counter() - t0:.1f} s)",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _learn_with_robot(
+    a: argparse.Namespace,
+    symbol: Any,
+    teacher: Any,
+    X_test: Any,
+    y_test: Any,
+    out: str,
+    t0: float,
+) -> int:
+    """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
+    import time
+
+    from torchsym.learning import classification_rate
+    from torchsym.robot_learning import RobotLearner
+
+    learner = RobotLearner(
+        symbol, a.strategy, teacher, candidates=min(a.candidates, 30), seed=a.seed
+    )
+    rate = float(classification_rate(symbol.classifier, X_test, y_test))
+    first = learner.scene.query
+    print(
+        f"query  0/{a.queries}: {first.atom()} (initial example, on the table)  "
+        f"test rate {rate:.3f}"
+    )
+    for q in range(1, a.queries + 1):
+        rec = learner.step()
+        rate = float(classification_rate(symbol.classifier, X_test, y_test))
+        print(
+            f"query {q:2d}/{a.queries}: {_atom(a.symbol, rec.planned)} built in "
+            f"{rec.operations} operations ({rec.failed_operations} failed, {rec.seconds:.1f} s), "
+            f"feature error {rec.feature_error:.3f} -> {'yes' if rec.label else 'no '}  "
+            f"test rate {rate:.3f}",
+            flush=True,
+        )
+        symbol.save(out)
     print(
         f"saved {out}; final test rate {rate:.3f} ({time.perf_counter() - t0:.1f} s)",
         file=sys.stderr,

@@ -29,16 +29,32 @@ from torchsym.learning import classification_rate
 from torchsym.models import GPSymbolClassifier
 
 __all__ = [
+    "BUILD_COLUMNS",
     "CURVE_COLUMNS",
     "batched_runs",
     "plot_fig2",
     "run_experiment",
+    "run_robot_experiment",
 ]
 
 logger = logging.getLogger(__name__)
 
 CURVE_COLUMNS = ("symbol", "strategy", "query", "mean", "std", "runs")
 """The columns of ``curves.csv``, exactly."""
+
+BUILD_COLUMNS = (
+    "symbol",
+    "strategy",
+    "run",
+    "query",
+    "rate",
+    "label",
+    "feature_error",
+    "operations",
+    "failed_operations",
+    "seconds",
+)
+"""The columns of experiment 2's ``builds.csv``: one row per built query."""
 
 
 def _draw(available: Tensor, k: int, generator: torch.Generator) -> Tensor:
@@ -212,12 +228,13 @@ def _write_json(path: Path, obj: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-def plot_fig2(curves: str | Path, path: str | Path) -> None:
+def plot_fig2(curves: str | Path, path: str | Path, std_panel: bool = True) -> None:
     """Draw Fig. 2 from ``curves.csv``: mean rate per symbol, and the std of one learner.
 
     Args:
-        curves: The CSV written by :func:`run_experiment`.
+        curves: The CSV written by :func:`run_experiment` (or :func:`run_robot_experiment`).
         path: The PNG to write.
+        std_panel: Add the panel of the std of one learner (Fig. 2; Fig. 3 has none).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -228,9 +245,10 @@ def plot_fig2(curves: str | Path, path: str | Path) -> None:
         sym, strat, q, mean, std, _ = line.split(",")
         table.setdefault((sym, strat), []).append((int(q), float(mean), float(std)))
     symbols = list(dict.fromkeys(k[0] for k in table))
-    fig = Figure(figsize=(4 * (len(symbols) + 1), 3.4))
+    panels = len(symbols) + (1 if std_panel else 0)
+    fig = Figure(figsize=(4 * panels, 3.4))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(symbols) + 1, squeeze=False)[0]
+    axes = fig.subplots(1, panels, squeeze=False)[0]
     styles = {"random": ":", "local": "--", "global": "-"}
     for ax, sym in zip(axes, symbols, strict=False):
         for (s, strat), pts in table.items():
@@ -242,6 +260,10 @@ def plot_fig2(curves: str | Path, path: str | Path) -> None:
         ax.set_ylabel("classification rate")
         ax.legend()
         ax.grid(alpha=0.3)
+    if not std_panel:
+        fig.tight_layout()
+        fig.savefig(path)
+        return
     ax = axes[-1]
     for (sym, strat), pts in table.items():
         q, _, sd = zip(*pts, strict=True)
@@ -252,3 +274,128 @@ def plot_fig2(curves: str | Path, path: str | Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)
+
+
+def run_robot_experiment(
+    out: str | Path,
+    symbols: Sequence[str] = ("upright", "on", "close"),
+    strategies: Sequence[str] = ("random", "local", "global"),
+    runs: int = 3,
+    queries: int = 20,
+    test: int = 5000,
+    candidates: int = 30,
+    seed: int = 0,
+    robot: Any = None,
+    builder: Callable[..., Any] | None = None,
+    progress: Callable[[str, str, int], None] | None = None,
+) -> Path:
+    """Experiment 2 in simulation: the robot builds every query (:class:`RobotLearner`).
+
+    Writes ``builds.csv`` (:data:`BUILD_COLUMNS`, a row per query as soon as it is answered),
+    ``curves.csv`` (:data:`CURVE_COLUMNS`, per symbol and strategy once its runs are done),
+    ``fig3.png`` (as Fig. 3: mean rate against queries) and ``config.json``.
+
+    Args:
+        out: Output folder.
+        symbols: Symbols to learn.
+        strategies: Strategies to compare.
+        runs: Runs per symbol and strategy (each run builds ``queries`` scenes).
+        queries: Queries after the initial positive situation.
+        test: Simulated test situations per symbol.
+        candidates: Candidate re-arrangements per query.
+        seed: Base seed (run ``r`` uses ``seed + r``).
+        robot: The robot (default ``kinematics.Robot.default()``).
+        builder: Replaces :func:`kinematics.execution.build` (tests).
+        progress: Called with ``(symbol, strategy, query)`` after each query.
+
+    Returns:
+        The output folder.
+
+    Raises:
+        ValueError: For sizes below 1 or an output path that is a file.
+    """
+    from scenegen.oracles import ORACLES
+    from torchsym.calibration import symbol_classifier as make_classifier
+    from torchsym.data import SYMBOL_FEATURES, TEST_SEED_OFFSET, labelled
+    from torchsym.features import feature_map
+    from torchsym.learning import classification_rate
+    from torchsym.robot_learning import RobotLearner
+    from torchsym.symbols import Symbol
+    from torchsym.teachers import OracleTeacher
+
+    for name, v in (
+        ("runs", runs),
+        ("queries", queries),
+        ("test", test),
+        ("candidates", candidates),
+    ):
+        if v < 1:
+            raise ValueError(f"run_robot_experiment: {name} must be >= 1, got {v}")
+    unknown = [s for s in symbols if s not in SYMBOL_FEATURES or s not in ORACLES]
+    if unknown:
+        raise ValueError(f"run_robot_experiment: no oracle for symbols {unknown}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"run_robot_experiment: output {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    if robot is None and builder is None:
+        from kinematics import Robot
+
+        robot = Robot.default()
+    config: dict[str, Any] = {
+        "robot": True,
+        "symbols": list(symbols),
+        "strategies": list(strategies),
+        "runs": runs,
+        "queries": queries,
+        "test": test,
+        "candidates": candidates,
+        "seed": seed,
+        "seconds": {},
+        "finished": False,
+    }
+    builds, curves = out / "builds.csv", out / "curves.csv"
+    builds.write_text(",".join(BUILD_COLUMNS) + "\n", encoding="utf-8")
+    curves.write_text(",".join(CURVE_COLUMNS) + "\n", encoding="utf-8")
+    t_all = time.perf_counter()
+    for sym in symbols:
+        X_test, y_test = labelled(sym, test, seed + TEST_SEED_OFFSET)
+        fmap = feature_map(SYMBOL_FEATURES[sym])
+        for strat in strategies:
+            t0 = time.perf_counter()
+            rates = torch.empty(queries + 1, runs, dtype=X_test.dtype)
+            for r in range(runs):
+                symbol = Symbol(sym, fmap.arity, fmap, make_classifier(sym))
+                learner = RobotLearner(
+                    symbol,
+                    strat,
+                    OracleTeacher(sym),
+                    robot=robot,
+                    candidates=candidates,
+                    seed=seed + r,
+                    builder=builder,
+                )
+                rates[0, r] = classification_rate(symbol.classifier, X_test, y_test)
+                for q in range(1, queries + 1):
+                    rec = learner.step()
+                    rates[q, r] = classification_rate(symbol.classifier, X_test, y_test)
+                    with open(builds, "a", encoding="utf-8") as f:
+                        f.write(
+                            f"{sym},{strat},{r},{q},{rates[q, r]:.6f},{int(rec.label)},"
+                            f"{rec.feature_error:.6f},{rec.operations},"
+                            f"{rec.failed_operations},{rec.seconds:.3f}\n"
+                        )
+                    if progress is not None:
+                        progress(sym, strat, q)
+            mean = rates.mean(-1)
+            std = rates.std(-1) if runs > 1 else torch.zeros(queries + 1)
+            with open(curves, "a", encoding="utf-8") as f:
+                for q in range(queries + 1):
+                    f.write(f"{sym},{strat},{q},{mean[q]:.6f},{std[q]:.6f},{runs}\n")
+            config["seconds"][f"{sym}/{strat}"] = round(time.perf_counter() - t0, 2)
+            _write_json(out / "config.json", config)
+    config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
+    config["finished"] = True
+    _write_json(out / "config.json", config)
+    plot_fig2(curves, out / "fig3.png", std_panel=False)
+    return out

@@ -97,3 +97,28 @@ def test_bad_input():
         RobotLearner(
             sym, "local", OracleTeacher("close"), start=negative, robot=object(), builder=perfect
         )
+
+
+def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
+    from torchsym.experiments import BUILD_COLUMNS, CURVE_COLUMNS, run_robot_experiment
+
+    out = run_robot_experiment(
+        tmp_path / "exp2",
+        symbols=("close",),
+        strategies=("random", "local"),
+        runs=2,
+        queries=2,
+        test=100,
+        candidates=8,
+        robot=object(),
+        builder=shifted(0.005),
+    )
+    builds = (out / "builds.csv").read_text().splitlines()
+    assert builds[0] == ",".join(BUILD_COLUMNS) and len(builds) == 1 + 2 * 2 * 2
+    row = dict(zip(BUILD_COLUMNS, builds[1].split(","), strict=True))
+    assert float(row["feature_error"]) > 0 and row["failed_operations"] == "1"
+    curves = (out / "curves.csv").read_text().splitlines()
+    assert curves[0] == ",".join(CURVE_COLUMNS) and len(curves) == 1 + 2 * 3
+    assert (out / "fig3.png").stat().st_size > 1000
+    with pytest.raises(ValueError, match="runs must be >= 1"):
+        run_robot_experiment(tmp_path / "x", runs=0, robot=object(), builder=perfect)
