@@ -10,6 +10,9 @@ per query compares like with like):
 
 - ``ts-local``: torchsym, the symbol's calibrated GP classifier, :class:`LocalEntropy`;
 - ``ts-global``: the same with :class:`GlobalEntropyReduction` (closed form);
+- ``ts-global-x``: ``ts-global`` with all runs in one batched classifier (``batch_shape =
+  (runs,)``), the way experiment 1 runs; its time is per learner and query (total time over
+  runs x queries), its choices are those of ``ts-global`` up to round-off;
 - ``skal-us``: scikit-activeml ``UncertaintySampling(method="entropy")`` with scikit-learn's
   ``GaussianProcessClassifier`` (Laplace, logistic link);
 - ``skal-eer``: scikit-activeml ``MonteCarloEER(method="log_loss")`` (expected error
@@ -41,7 +44,7 @@ from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy
 from torchsym.calibration import SYMBOL_HYPERPARAMETERS, symbol_classifier
 from torchsym.data import symbol_data
 
-LEARNERS = ("ts-local", "ts-global", "skal-us", "skal-eer")
+LEARNERS = ("ts-local", "ts-global", "ts-global-x", "skal-us", "skal-eer")
 
 
 def _peer_classifier(symbol: str, kernel: str, seed: int):
@@ -133,6 +136,32 @@ def run_learner(name: str, data, a, run: int, first: int, ref_idx: np.ndarray) -
     return rates, seconds
 
 
+def run_batched(data, a, firsts: np.ndarray, refs: list[np.ndarray]) -> tuple:
+    """All runs of ``ts-global`` at once: rates ``runs x (queries + 1)``, s per learner-query."""
+    Xb, yb, Xt, yt = data.X_bank, data.y_bank, data.X_test, data.y_test
+    R = len(firsts)
+    chosen = [torch.as_tensor(firsts)]
+    available = np.ones((R, len(yb)), dtype=bool)
+    available[np.arange(R), firsts] = False
+    ref = Xb[torch.as_tensor(np.stack(refs))]  # R x K x d
+    clf = symbol_classifier(data.symbol).fit(Xb[chosen[0]][:, None], yb[chosen[0]][:, None])
+    rates = [(clf.predict(Xt) == yt.bool()).double().mean(-1)]
+    t = time.perf_counter()
+    for q in range(a.queries):
+        cand = torch.as_tensor(
+            np.stack([_candidates(available[r], a.candidates, r, q) for r in range(R)])
+        )
+        score = GlobalEntropyReduction(clf, ref)(Xb[cand])  # R x C
+        pick = cand[torch.arange(R), score.argmax(-1)]
+        chosen.append(pick)
+        available[np.arange(R), pick.numpy()] = False
+        idx = torch.stack(chosen, -1)
+        clf = symbol_classifier(data.symbol).fit(Xb[idx], yb[idx])
+        rates.append((clf.predict(Xt) == yt.bool()).double().mean(-1))
+    seconds = (time.perf_counter() - t) / (R * a.queries)
+    return torch.stack(rates, -1).numpy(), seconds
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--symbols", default="upright,on,close")
@@ -165,6 +194,9 @@ def main() -> None:
         refs = [g.choice(a.bank, size=a.references, replace=False) for _ in range(a.runs)]
         res = {}
         for name in learners:
+            if name == "ts-global-x":
+                res[name] = run_batched(data, a, firsts, refs)
+                continue
             R, S = [], []
             for r in range(a.runs):
                 rates, secs = run_learner(name, data, a, r, int(firsts[r]), refs[r])
@@ -172,12 +204,12 @@ def main() -> None:
                 S += secs
             res[name] = (np.array(R), float(np.mean(S)))
         print(f"\n{sym}: mean test rate over {a.runs} runs ({a.test} test situations)")
-        print("query " + "".join(f"{n:>11s}" for n in learners))
+        print("query " + "".join(f"{n:>13s}" for n in learners))
         for q in sorted({1, 2, 3, 5, 10, 15, a.queries} & set(range(1, a.queries + 1))):
-            print(f"{q:5d} " + "".join(f"{np.nanmean(res[n][0][:, q]):11.3f}" for n in learners))
+            print(f"{q:5d} " + "".join(f"{np.nanmean(res[n][0][:, q]):13.3f}" for n in learners))
         base = res.get("ts-global", res[learners[0]])[1]
-        print("s/query " + "".join(f"{res[n][1]:11.3f}" for n in learners)[2:])
-        print("ratio  " + "".join(f"{res[n][1] / base:11.1f}" for n in learners)[1:])
+        print("s/query " + "".join(f"{res[n][1]:13.4f}" for n in learners)[2:])
+        print("ratio  " + "".join(f"{res[n][1] / base:13.2f}" for n in learners)[1:])
         for n in learners:
             for q in range(a.queries + 1):
                 col = res[n][0][:, q]

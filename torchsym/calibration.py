@@ -4,8 +4,9 @@ A symbol's classifier sees every feature of its feature map (18 for a binary sym
 symbol depends on few of them: ``close`` on the centre distance, ``on`` mostly on the
 vertical offset, ``upright`` on the tilt. With one shared lengthscale the kernel spends its
 similarity on the irrelevant dimensions and 20 labels are not enough (``close`` stays at the
-majority class, about 0.65). Learning the hyperparameters from the teacher's 20 labels does
-no better than the defaults (``docs/torchsym.md`` has the comparison), so each symbol gets
+majority class, about 0.65). Learning ARD hyperparameters from the teacher's 20 labels helps
+but stays below fixed values calibrated beforehand and costs 5-35 times the fit time
+(``benchmarks/hyperparameters.py``; ``docs/torchsym.md`` has the figures), so each symbol gets
 fixed ARD lengthscales chosen *before* any teaching: type-II maximum likelihood (the
 variational ELBO under the Gamma priors of
 :class:`~torchsym.models.GPSymbolClassifier`) on a calibration set of ``n`` situations from
