@@ -85,7 +85,8 @@ class RobotLearner:
             the symbol holds; default: the first such scene from the symbol's sampler.
         robot: The robot (default ``kinematics.Robot.default()``).
         candidates: Fresh candidate re-arrangements per query.
-        reference: Reference situations for ``"global"`` (default: 100 from the sampler).
+        reference: Reference situations for ``"global"`` (default: 100 from the sampler;
+            not used by the other strategies).
         noise: The execution and perception noise (default ``kinematics.execution``'s).
         seed: Seed of the candidate draws, the references and the noise.
         builder: ``build(robot, scene, target_scene, noise=, rng=) -> BuildResult``
@@ -134,9 +135,11 @@ class RobotLearner:
                 f"RobotLearner: {symbol.name}{first.args} does not hold in the start scene; "
                 "the robot starts from a situation where it holds"
             )
-        if reference is None:
-            reference = situations(sample_scenes(symbol.name, 100, seed=seed + 7_000_001))
-        self.X_ref = symbol.features(list(reference))
+        self.X_ref: Tensor | None = None
+        if strategy == "global":
+            if reference is None:
+                reference = situations(sample_scenes(symbol.name, 100, seed=seed + 7_000_001))
+            self.X_ref = symbol.features(list(reference))
         self.scene = start
         self.history: list[BuiltQuery] = []
         self._X: list[Tensor] = [symbol.features([first])[0]]
@@ -166,6 +169,7 @@ class RobotLearner:
             return RandomScore(model, generator=self.generator)
         if self.strategy == "local":
             return LocalEntropy(model)
+        assert self.X_ref is not None  # set for "global" in __init__
         return GlobalEntropyReduction(model, self.X_ref)
 
     def step(self) -> BuiltQuery:
