@@ -171,7 +171,7 @@ class TrajectoryValidator:
         """Check a trajectory.
 
         Args:
-            trajectory: Waypoints, ``T x dof``.
+            trajectory: Waypoints, ``T x dof`` (any floating dtype; converted to the robot's).
             grasped: An object the hand may touch (the one being grasped).
             held: ``(name, palm_T_object)``: an object carried by the palm (its pose is
                 ``palm_pose(q) @ palm_T_object``); its place in the scene is left empty.
@@ -185,7 +185,10 @@ class TrajectoryValidator:
                 f"validate(): trajectory must be T x {self.robot.dof}, got "
                 f"{tuple(trajectory.shape)}"
             )
-        q = interpolate(trajectory.detach(), substeps)
+        # checked in the robot's dtype and on its device (a float32 plan is fine)
+        q = interpolate(
+            trajectory.detach().to(dtype=self.robot.dtype, device=self.robot.device), substeps
+        )
         lo, hi = self.robot.lower.to(q), self.robot.upper.to(q)
         eps = 1e-9
         limit_violations = int(((q < lo - eps) | (q > hi + eps)).any(-1).sum())
