@@ -31,7 +31,13 @@ from torchsym.models import GPSymbolClassifier
 from torchsym.symbols import Symbol
 from torchsym.teachers import Teacher
 
-__all__ = ["STRATEGIES", "ActiveLearner", "QueryRecord", "classification_rate"]
+__all__ = [
+    "STRATEGIES",
+    "ActiveLearner",
+    "QueryRecord",
+    "classification_rate",
+    "make_acquisition",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -55,6 +61,36 @@ class QueryRecord:
     label: bool
     score: float
     belief: float
+
+
+def make_acquisition(
+    strategy: str,
+    model: GPSymbolClassifier,
+    reference_X: Tensor | None = None,
+    generator: torch.Generator | None = None,
+    method: str = "closed_form",
+) -> AcquisitionFunction:
+    """The acquisition function of a named strategy.
+
+    Args:
+        strategy: ``"random"``, ``"local"`` or ``"global"``.
+        model: The current classifier.
+        reference_X: References for ``"global"``, ``K x d`` (or ``batch x K x d``).
+        generator: Random generator for ``"random"``.
+        method: The ``GlobalEntropyReduction`` method.
+
+    Raises:
+        ValueError: For an unknown strategy, or ``"global"`` without references.
+    """
+    if strategy == "random":
+        return RandomScore(model, generator=generator)
+    if strategy == "local":
+        return LocalEntropy(model)
+    if strategy == "global":
+        if reference_X is None:
+            raise ValueError("make_acquisition(): 'global' needs reference_X")
+        return GlobalEntropyReduction(model, reference_X, method=method)  # type: ignore[arg-type]
+    raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
 
 
 def classification_rate(model: GPSymbolClassifier, X: Tensor, y: Tensor) -> Tensor:
@@ -175,11 +211,7 @@ class ActiveLearner:
         s = self.strategy
         if callable(s):
             return s(self.model)
-        if s == "random":
-            return RandomScore(self.model, generator=self.generator)
-        if s == "local":
-            return LocalEntropy(self.model)
-        return GlobalEntropyReduction(self.model, self.X_ref, method=self.method)
+        return make_acquisition(s, self.model, self.X_ref, self.generator, self.method)
 
     # --------------------------------------------------------------------- the loop
     def step(self) -> QueryRecord:

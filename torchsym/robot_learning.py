@@ -26,14 +26,9 @@ from torch import Tensor
 
 from scenegen.samplers import sample_scenes
 from scenegen.scene import Scene
-from torchsym.acquisition import (
-    AcquisitionFunction,
-    GlobalEntropyReduction,
-    LocalEntropy,
-    RandomScore,
-)
+from torchsym.acquisition import AcquisitionFunction
 from torchsym.features import Situation, situations
-from torchsym.learning import STRATEGIES
+from torchsym.learning import STRATEGIES, make_acquisition
 from torchsym.symbols import Symbol
 from torchsym.teachers import Teacher
 
@@ -164,13 +159,7 @@ class RobotLearner:
 
     def acquisition(self) -> AcquisitionFunction:
         """The acquisition function of the strategy on the current model."""
-        model = self.symbol.classifier
-        if self.strategy == "random":
-            return RandomScore(model, generator=self.generator)
-        if self.strategy == "local":
-            return LocalEntropy(model)
-        assert self.X_ref is not None  # set for "global" in __init__
-        return GlobalEntropyReduction(model, self.X_ref)
+        return make_acquisition(self.strategy, self.symbol.classifier, self.X_ref, self.generator)
 
     def step(self) -> BuiltQuery:
         """Choose a re-arrangement, build it, ask about what was built, refit."""

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -34,19 +33,6 @@ from scenegen.shapes import Ball, Box, Cylinder, Tray
 
 F64 = torch.float64
 FAST = PlannerConfig(seeds=8, trajectory_seeds=3, iterations=25, trajectory_iterations=15)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread() -> Iterator[None]:
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module")
-def robot() -> Robot:
-    return Robot.default()
 
 
 def easy_scene() -> Scene:

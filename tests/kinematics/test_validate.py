@@ -3,8 +3,6 @@ held objects and joint limits."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 import torch
@@ -16,19 +14,6 @@ from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Box
 
 F64 = torch.float64
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread() -> Iterator[None]:
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module")
-def robot() -> Robot:
-    return Robot.default()
 
 
 @pytest.fixture(scope="module")
