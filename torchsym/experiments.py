@@ -176,10 +176,7 @@ def run_experiment(
         raise ValueError(
             f"run_experiment: references ({references}) must be between 1 and bank ({bank})"
         )
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"run_experiment: output {out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(out, "run_experiment")
     config: dict[str, Any] = {
         "symbols": list(symbols),
         "strategies": list(strategies),
@@ -208,11 +205,7 @@ def run_experiment(
             rates = batched_runs(
                 data, strat, runs, queries, candidates, references, seed, progress=cb
             )
-            mean, std = rates.mean(-1), rates.std(-1) if runs > 1 else torch.zeros(queries + 1)
-            with open(curves, "a", encoding="utf-8") as f:
-                for q in range(queries + 1):
-                    f.write(f"{sym},{strat},{q},{mean[q]:.6f},{std[q]:.6f},{runs}\n")
-                f.flush()
+            _append_curves(curves, sym, strat, rates)
             config["seconds"][f"{sym}/{strat}"] = round(time.perf_counter() - t0, 2)
             _write_json(out / "config.json", config)
     config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
@@ -220,6 +213,25 @@ def run_experiment(
     _write_json(out / "config.json", config)
     plot_fig2(curves, out / "fig2.png")
     return out
+
+
+def _output_folder(out: str | Path, caller: str) -> Path:
+    """The output folder, made if missing; a path that is a file is refused."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{caller}: output {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _append_curves(path: Path, symbol: str, strategy: str, rates: Tensor) -> None:
+    """Append the mean and std over runs of ``rates`` (``(queries + 1) x R``) to curves.csv."""
+    runs = rates.shape[-1]
+    mean = rates.mean(-1)
+    std = rates.std(-1) if runs > 1 else torch.zeros_like(mean)
+    with open(path, "a", encoding="utf-8") as f:
+        for q in range(rates.shape[0]):
+            f.write(f"{symbol},{strategy},{q},{mean[q]:.6f},{std[q]:.6f},{runs}\n")
 
 
 def _write_json(path: Path, obj: dict[str, Any]) -> None:
@@ -334,10 +346,7 @@ def run_robot_experiment(
     unknown = [s for s in symbols if s not in SYMBOL_FEATURES or s not in ORACLES]
     if unknown:
         raise ValueError(f"run_robot_experiment: no oracle for symbols {unknown}")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"run_robot_experiment: output {out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(out, "run_robot_experiment")
     if robot is None and builder is None:
         from kinematics import Robot
 
@@ -387,11 +396,7 @@ def run_robot_experiment(
                         )
                     if progress is not None:
                         progress(sym, strat, q)
-            mean = rates.mean(-1)
-            std = rates.std(-1) if runs > 1 else torch.zeros(queries + 1)
-            with open(curves, "a", encoding="utf-8") as f:
-                for q in range(queries + 1):
-                    f.write(f"{sym},{strat},{q},{mean[q]:.6f},{std[q]:.6f},{runs}\n")
+            _append_curves(curves, sym, strat, rates)
             config["seconds"][f"{sym}/{strat}"] = round(time.perf_counter() - t0, 2)
             _write_json(out / "config.json", config)
     config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
