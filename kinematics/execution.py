@@ -190,6 +190,11 @@ class BuildConfig:
             grasp failed) are re-done.
         accept_rotation: The same for orientation (radians).
         max_attempts: Failed operations of one object after which it is given up (skipped).
+            Every new attempt gives the planner another seed (``generator``).
+        nudge: Largest shift (metres) of a goal that the objects already placed (with noise)
+            now overlap: the goal moves up off its support or sideways away from the other
+            object by the overlap, so a noisy placement does not make the next one
+            impossible. Goals that would need more stay where they are.
         park_clearance: Gap (metres) between a parked object and every other object and
             every goal footprint.
         symmetric: Compare orientations up to the object's symmetries (a ball's orientation
@@ -207,6 +212,7 @@ class BuildConfig:
     accept_position: float = 0.02
     accept_rotation: float = math.radians(15.0)
     max_attempts: int = 3
+    nudge: float = 0.01
     park_clearance: float = 0.02
     symmetric: bool = True
     relative_to_support: bool = True
@@ -218,6 +224,7 @@ class BuildConfig:
             "move_rotation",
             "accept_position",
             "accept_rotation",
+            "nudge",
             "park_clearance",
         ):
             v = getattr(self, name)
@@ -1092,8 +1099,13 @@ def build(
             if spot is None:
                 break
             purpose, target_pose = "park", object_pose(spot)
+        if purpose == "place":
+            target_pose = _nudged(current, x, target_pose, cfg.nudge)
+        pcfg = planner_config
+        if attempts[x] and (planner is None or planner_config is not None):
+            pcfg = _reseeded(planner_config, attempts[x])
         op, current = _operate(
-            robot, current, x, purpose, target_pose, plan_fn, planner_config, noise, rng, cfg
+            robot, current, x, purpose, target_pose, plan_fn, pcfg, noise, rng, cfg
         )
         ops.append(op)
         attempts[x] += 1
@@ -1115,6 +1127,52 @@ def build(
         unbuilt=unbuilt,
         given_up=tuple(given_up),
     )
+
+
+def _nudged(current: Scene, x: str, target_pose: Array, limit: float) -> Array:
+    """``target_pose`` moved clear of the objects it now overlaps, by at most ``limit``.
+
+    Each overlap with another object moves the goal by its depth plus a millimetre: straight up
+    where the goal rests on that object (its bottom above the other's centre), otherwise
+    horizontally away from the other's centre. Overlaps with the table lift the goal.
+    """
+    from scenegen.collision import penetrations
+
+    pose = np.array(target_pose, dtype=np.float64, copy=True)
+    others = tuple(o for o in current.objects if o.name != x)
+    for _ in range(4):
+        placed = _with_pose(current[x], pose)
+        clash = [
+            p for p in penetrations(current.replace(objects=(*others, placed))) if x in (p.a, p.b)
+        ]
+        if not clash:
+            break
+        for p in clash:
+            other = p.b if p.a == x else p.a
+            step = p.depth + 1e-3
+            if other == TABLE or placed.bottom_z() > current[other].position[2]:
+                pose[2, 3] += step
+                continue
+            away = pose[:2, 3] - current[other].position[:2]
+            n = float(np.linalg.norm(away))
+            pose[:2, 3] += step * (away / n if n > 1e-9 else np.array([1.0, 0.0]))
+    else:
+        placed = _with_pose(current[x], pose)
+        if any(x in (p.a, p.b) for p in penetrations(current.replace(objects=(*others, placed)))):
+            return target_pose
+    if float(np.linalg.norm(pose[:3, 3] - target_pose[:3, 3])) > limit:
+        return target_pose
+    return pose
+
+
+def _reseeded(planner_config: Any, attempt: int) -> Any:
+    """The planner configuration with another seed for a new attempt at the same object."""
+    from kinematics.planning import PlannerConfig
+
+    base = PlannerConfig() if planner_config is None else planner_config
+    if not hasattr(base, "generator"):
+        return planner_config
+    return dataclasses.replace(base, generator=int(base.generator) + 7919 * attempt)
 
 
 def _operate(

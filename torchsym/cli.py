@@ -6,6 +6,7 @@
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
+    torchsym teach on [--teacher web|terminal] [--queries 20] [--session FILE] [--resume]
     torchsym --version
 """
 
@@ -51,7 +52,12 @@ def _parser() -> argparse.ArgumentParser:
         "--robot", action="store_true", help="the robot builds each query (experiment 2)"
     )
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
-    ep.add_argument("--symbols", default="upright,on,close", help="comma-separated")
+    ep.add_argument(
+        "--symbols",
+        default=None,
+        help="comma-separated: default upright,on,close (on,close with --robot: the hand "
+        "cannot grasp the thin and large boxes that upright scenes hold)",
+    )
     ep.add_argument("--strategies", default="random,local,global", help="comma-separated")
     ep.add_argument("--runs", type=_count, default=None, help="default 1000 (3 with --robot)")
     ep.add_argument("--queries", type=_count, default=20)
@@ -69,6 +75,28 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument("-n", type=whole_number(2), default=400, help="calibration set size")
     cp.add_argument("--seed", type=int, default=CALIBRATION_SEED)
     cp.add_argument("--iterations", type=_count, default=300, help="Adam steps")
+    tp = sub.add_parser("teach", help="teach a symbol yourself: answer the robot's questions")
+    tp.add_argument("symbol", choices=sorted(SYMBOL_FEATURES))
+    tp.add_argument("--teacher", choices=["web", "terminal"], default="web")
+    tp.add_argument("--strategy", choices=["global", "local", "random"], default="global")
+    tp.add_argument("--queries", type=_count, default=20, help="labels after the first example")
+    tp.add_argument("--session", default=None, help="session file (default SYMBOL-session.jsonl)")
+    tp.add_argument("--resume", action="store_true", help="continue the session file")
+    tp.add_argument("--port", type=whole_number(0), default=8765, help="web page port (0: any)")
+    tp.add_argument("--host", default="127.0.0.1", help="address to bind (default: this machine)")
+    tp.add_argument(
+        "--demo",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the oracle picks the first example and scores a test set (default: on)",
+    )
+    tp.add_argument("--robot", action="store_true", help="the robot builds each query")
+    tp.add_argument("--seed", type=int, default=0)
+    tp.add_argument("--pool", type=_count, default=500, help="situations in the bank")
+    tp.add_argument("--candidates", type=_count, default=100, help="fresh candidates per query")
+    tp.add_argument("--reference", type=_count, default=100, help="reference situations (global)")
+    tp.add_argument("--test", type=_count, default=1000, help="test situations (demo mode)")
+    tp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
     return p
 
 
@@ -81,7 +109,8 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     from torchsym.data import SYMBOL_FEATURES
     from torchsym.experiments import run_experiment
 
-    symbols = [s.strip() for s in a.symbols.split(",") if s.strip()]
+    names = a.symbols or ("on,close" if a.robot else "upright,on,close")
+    symbols = [s.strip() for s in names.split(",") if s.strip()]
     strategies = [s.strip() for s in a.strategies.split(",") if s.strip()]
     bad = [s for s in symbols if s not in SYMBOL_FEATURES]
     if bad or not symbols:
@@ -103,7 +132,9 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
 
     def progress(sym: str, strat: str, q: int) -> None:
         if not bars:
-            total = len(symbols) * len(strategies) * a.queries
+            # the robot's runs go one after the other; experiment 1 batches them
+            runs = (a.runs or 3) if a.robot else 1
+            total = len(symbols) * len(strategies) * a.queries * runs
             bars.append(tqdm(total=total, unit="query", file=sys.stderr))
         bars[0].set_description(f"{sym}/{strat}")
         bars[0].update(1)
@@ -260,6 +291,30 @@ def _atom(symbol: str, situation: object) -> str:
     return f"{symbol}({','.join(situation.args)})"  # type: ignore[attr-defined]
 
 
+def _cmd_teach(a: argparse.Namespace) -> int:
+    """``torchsym teach SYMBOL``: a person answers the learner's questions (issue 6)."""
+    from torchsym.teaching import TeachingConfig, open_session
+
+    if a.port > 65535:
+        raise ValueError(f"--port: must be at most 65535, got {a.port}")
+    config = TeachingConfig(
+        a.symbol, a.strategy, a.queries, a.seed, a.pool, a.candidates, a.reference, a.test,
+        a.demo, a.robot,
+    )  # fmt: skip
+    path = a.session or f"{a.symbol}-session.jsonl"
+    config, previous = open_session(path, config, a.resume)
+    out = a.output or f"{a.symbol}.pt"
+    if a.teacher == "terminal":
+        from torchsym.terminal import run_terminal
+
+        return run_terminal(config, path, previous, out)
+    from torchsym.web import serve
+
+    return serve(
+        config, path, previous, out, a.host, a.port, lambda m: print(m, file=sys.stderr, flush=True)
+    )
+
+
 def _cmd_state(a: argparse.Namespace) -> int:
     from scenegen.io import iter_scenes
     from scenegen.oracles import ORACLES
@@ -299,6 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "learn": _cmd_learn,
             "experiment": _cmd_experiment,
             "calibrate": _cmd_calibrate,
+            "teach": _cmd_teach,
         }[a.command](a)
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)

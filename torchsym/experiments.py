@@ -290,7 +290,7 @@ def plot_fig2(curves: str | Path, path: str | Path, std_panel: bool = True) -> N
 
 def run_robot_experiment(
     out: str | Path,
-    symbols: Sequence[str] = ("upright", "on", "close"),
+    symbols: Sequence[str] = ("on", "close"),
     strategies: Sequence[str] = ("random", "local", "global"),
     runs: int = 3,
     queries: int = 20,

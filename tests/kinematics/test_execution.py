@@ -472,6 +472,44 @@ def test_failed_plans_are_retried_then_skipped():
     assert len(r.operations) == 1 and not r.success
 
 
+def test_retries_give_the_planner_new_seeds():
+    from kinematics.planning import PlannerConfig
+
+    s, a, b = tower()
+    target = Scene((a.moved(np.array([0.2, 0.1, 0.025])), b.moved(np.array([0.2, 0.1, 0.08]))))
+    seeds: list[int] = []
+
+    def planner(robot, scene, obj, target_pose, config=None):
+        seeds.append(config.generator)
+        return FakePlan(np.array(target_pose), success=False, reason="unreachable")
+
+    cfg = BuildConfig(max_attempts=3, settle=ANALYTIC)
+    build(ROBOT, s, target, planner, NoiseModel.none(), config=cfg, planner_config=PlannerConfig())
+    assert len(seeds) == 3 and len(set(seeds)) == 3 and seeds[0] == PlannerConfig().generator
+
+
+def test_a_goal_overlapped_by_a_noisy_placement_is_nudged_clear():
+    a = box("A", (0.05, 0.05, 0.05), (0.0, 0.0))
+    b = box("B", (0.05, 0.05, 0.05), (0.3, 0.0))
+    s = Scene((a, b))
+    # B's goal overlaps A (already placed, off by noise) by 3 mm sideways
+    goal = pose_at(b, (0.047, 0.0), 0.0)
+    planner = FakePlanner()
+    r = build(
+        ROBOT, s, Scene((a, b.moved(goal[:3, 3].copy()))), planner, NoiseModel.none(), config=CFG
+    )
+    asked = planner.calls[0][1]
+    assert asked[0, 3] >= 0.05 + 1e-3 - 1e-9  # pushed out of A along +x
+    assert_allclose(asked[1:3, 3], goal[1:3, 3], atol=1e-12)
+    assert not penetrations(r.built)
+    # an overlap larger than BuildConfig.nudge is left to the planner (which refuses it)
+    planner = FakePlanner()
+    deep = pose_at(b, (0.03, 0.0), 0.0)
+    cfg = BuildConfig(nudge=0.01, settle=ANALYTIC, max_attempts=1)
+    build(ROBOT, s, Scene((a, b.moved(deep[:3, 3].copy()))), planner, NoiseModel.none(), config=cfg)
+    assert_allclose(planner.calls[0][1], deep, atol=1e-12)
+
+
 def test_build_bad_input_names_the_argument():
     s, a, b = tower()
     other = Scene((a, dataclasses.replace(b, name="Z")))
