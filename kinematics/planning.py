@@ -972,6 +972,17 @@ def _validator(robot64: Robot, scene: Scene) -> TrajectoryValidator:
 
 
 # ------------------------------------------------------------------------------------- grasp
+def _forward(kin: _Kinematics, allq: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Forward kinematics of configurations ``B x C x dof`` (seeds x waypoints).
+
+    Returns sphere centres ``B x C x S x 3``, fingertips ``B x C x F x 3`` and palm poses
+    ``B x C x 4 x 4``.
+    """
+    B, C = allq.shape[:2]
+    centres, tips, palm = kin(allq.reshape(B * C, -1))
+    return centres.reshape(B, C, -1, 3), tips.reshape(B, C, -1, 3), palm.reshape(B, C, 4, 4)
+
+
 @dataclasses.dataclass
 class _GraspFrame:
     """A grasp of the object: approach axis, closing axis (palm x), grasp centre, width.
@@ -1299,11 +1310,7 @@ class _GraspProblem:
         """Total cost ``B`` and the unweighted terms (each ``B``)."""
         cfg, kin, w = self.config, self.kin, self.config.weights
         allq, smooth, lay = self.configurations(xs, stage)
-        B, C = allq.shape[:2]
-        centres, tips, palm = kin(allq.reshape(B * C, -1))
-        centres = centres.reshape(B, C, -1, 3)
-        tips = tips.reshape(B, C, -1, 3)
-        palm = palm.reshape(B, C, 4, 4)
+        centres, tips, palm = _forward(kin, allq)
         d = self.sdf(centres) - kin.radii[:, None]  # B x C x S x M
         t = {"smooth": smooth}
         t["collision"] = collision_cost(d, lay.margins)
@@ -1752,9 +1759,8 @@ class _PlaceProblem:
         cfg, kin, w = self.config, self.kin, self.config.weights
         allq, smooth, lay = self.configurations(xs, stage)
         B, C = allq.shape[:2]
-        centres, _, palm = kin(allq.reshape(B * C, -1))
-        centres = centres.reshape(B, C, -1, 3)
-        obj = palm @ self.pto  # (B C) x 4 x 4
+        centres, _, palm = _forward(kin, allq)
+        obj = palm.reshape(B * C, 4, 4) @ self.pto  # (B C) x 4 x 4
         held = (obj[:, None, :3, :3] * self.pts[None, :, None, :]).sum(-1) + obj[:, None, :3, 3]
         held = held.reshape(B, C, -1, 3)
         held_sdf = self.held_sdf.with_pose(self.held_name, obj)
