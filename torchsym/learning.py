@@ -4,7 +4,10 @@
 the symbol holds, then each :meth:`~ActiveLearner.step` draws fresh candidates from a large bank
 of physically feasible situations (pool-based active learning), scores them with the
 strategy's acquisition function, asks the teacher about the best one, adds the answer and
-refits the classifier. A queried situation leaves the pool.
+refits the classifier. A queried situation leaves the pool. For a teacher who answers in
+their own time (a person, :mod:`torchsym.teaching`), :meth:`~ActiveLearner.propose` chooses
+the next situation and :meth:`~ActiveLearner.tell` (or :meth:`~ActiveLearner.skip`) adds the
+answer: ``step()`` is exactly ``propose``, ``teacher.label``, ``tell``.
 
 Strategies: ``"random"`` (the baseline), ``"local"`` (predictive entropy, eq. 4), ``"global"``
 (expected reduction of the integrated entropy over a reference set, eq. 2-3), or any callable
@@ -34,6 +37,7 @@ from torchsym.teachers import Teacher
 __all__ = [
     "STRATEGIES",
     "ActiveLearner",
+    "Proposal",
     "QueryRecord",
     "classification_rate",
     "make_acquisition",
@@ -59,6 +63,24 @@ class QueryRecord:
     index: int
     situation: Situation
     label: bool
+    score: float
+    belief: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Proposal:
+    """The situation the learner wants to ask about next (not yet answered).
+
+    Attributes:
+        index: Index of the situation in the bank.
+        situation: The situation.
+        score: Its acquisition value (for ``"global"``, the expected reduction of the
+            integrated entropy: how much the learner expects to learn).
+        belief: The model's probability that the symbol holds there.
+    """
+
+    index: int
+    situation: Situation
     score: float
     belief: float
 
@@ -214,8 +236,12 @@ class ActiveLearner:
         return make_acquisition(s, self.model, self.X_ref, self.generator, self.method)
 
     # --------------------------------------------------------------------- the loop
-    def step(self) -> QueryRecord:
-        """Score fresh candidates, ask about the best, add the answer and refit.
+    def propose(self) -> Proposal:
+        """Score fresh candidates and choose the next situation to ask about.
+
+        Nothing is labelled: answer with :meth:`tell` (or :meth:`skip`). Each call draws fresh
+        candidates (advancing :attr:`generator`), so the same sequence of calls gives the same
+        questions. :meth:`step` is ``propose``, ask the teacher, ``tell``.
 
         Raises:
             RuntimeError: If the pool is exhausted.
@@ -230,9 +256,44 @@ class ActiveLearner:
         best = int(torch.argmax(scores))
         index = int(left[best])
         belief = float(self.model.predict_proba(self.X_pool[index : index + 1])[0])
-        label = self.teacher.label(self.pool[index])
-        rec = self._add(index, label, float(scores[best]), belief)
-        logger.info("query %d: %s -> %s", len(self.history) - 1, index, label)
+        return Proposal(index, self.pool[index], float(scores[best]), belief)
+
+    def tell(
+        self, index: int, label: bool, score: float = float("nan"), belief: float = float("nan")
+    ) -> QueryRecord:
+        """Add an answer about situation ``index`` of the pool and refit.
+
+        Args:
+            index: Bank index (usually a :meth:`propose` result's).
+            label: The answer.
+            score: The acquisition value that selected it (recorded only).
+            belief: The model's probability before the answer (recorded only).
+
+        Raises:
+            ValueError: If the situation was already asked about (or skipped).
+        """
+        return self._add(index, label, score, belief)
+
+    def skip(self, index: int) -> None:
+        """Take situation ``index`` out of the pool without a label (the teacher passed).
+
+        Raises:
+            ValueError: If the situation was already asked about (or skipped).
+        """
+        if not self.available[index]:
+            raise ValueError(f"situation {index} of the pool was already asked about")
+        self.available[index] = False
+
+    def step(self) -> QueryRecord:
+        """Score fresh candidates, ask about the best, add the answer and refit.
+
+        Raises:
+            RuntimeError: If the pool is exhausted.
+        """
+        p = self.propose()
+        label = self.teacher.label(p.situation)
+        rec = self.tell(p.index, label, p.score, p.belief)
+        logger.info("query %d: %s -> %s", len(self.history) - 1, p.index, label)
         return rec
 
     def run(self, queries: int) -> list[QueryRecord]:

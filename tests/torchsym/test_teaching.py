@@ -1,0 +1,239 @@
+"""The teaching session core: exact resume, answers counted once, stale answers refused."""
+
+import dataclasses
+import threading
+
+import pytest
+import torch
+
+from scenegen.oracles import ORACLES
+from scenegen.scene import Scene
+from torchsym.calibration import symbol_classifier
+from torchsym.learning import ActiveLearner
+from torchsym.session import SessionError, read_session
+from torchsym.symbols import Symbol
+from torchsym.teachers import OracleTeacher
+from torchsym.teaching import (
+    StaleQuestionError,
+    TeachingConfig,
+    TeachingSession,
+    object_labels,
+    open_session,
+    prepare,
+)
+
+SMALL = {"pool": 150, "candidates": 30, "reference": 30, "test": 150}
+FAST = {"iterations": 30, "warm_iterations": 20}
+
+
+@pytest.fixture(scope="module")
+def demo_setup():
+    config = TeachingConfig("on", queries=4, **SMALL)
+    return config, prepare(config)
+
+
+def _fresh(setup):
+    """The same bank with a new, unfitted symbol (a learner refits its symbol in place)."""
+    s = setup.symbol
+    return dataclasses.replace(
+        setup,
+        symbol=Symbol(
+            s.name,
+            s.arity,
+            s.features,
+            symbol_classifier(s.name, iterations=30, warm_iterations=20),
+        ),
+    )
+
+
+def _start(setup, config, path, **kw):
+    config, prev = open_session(path, config, resume=False)
+    return TeachingSession(_fresh(setup), config, path, prev, **kw)
+
+
+def _resume(setup, config, path):
+    config, prev = open_session(path, config, resume=True)
+    return TeachingSession(_fresh(setup), config, path, prev)
+
+
+def _answer(session, answers):
+    ids = []
+    for a in answers:
+        q = session.current_question()
+        ids.append(q.id)
+        session.answer(q.id, a)
+    return ids
+
+
+def test_resume_reproduces_the_model_and_the_next_question(demo_setup, tmp_path):
+    config, setup = demo_setup
+    cut = 2
+    answers = ["yes", "skip", "no", "no", "yes"]  # 4 labels and one skip
+    whole = _start(setup, config, tmp_path / "whole.jsonl")
+    whole_ids = _answer(whole, answers)
+    assert whole.finished and whole.current_question() is None
+
+    part = _start(setup, config, tmp_path / "part.jsonl")
+    _answer(part, answers[:cut])
+    part.close()  # or a kill: every answer is on disk already
+    resumed = _resume(setup, config, tmp_path / "part.jsonl")
+    assert resumed.current_question().id == whole_ids[cut]
+    assert len(resumed.records) == cut
+    _answer(resumed, answers[cut:])
+
+    a, b = whole.learner, resumed.learner
+    assert [r.index for r in a.history] == [r.index for r in b.history]
+    torch.testing.assert_close(b.X, a.X, rtol=0, atol=0)
+    torch.testing.assert_close(b.y, a.y, rtol=0, atol=0)
+    X = setup.X_test
+    torch.testing.assert_close(b.model.predict_proba(X), a.model.predict_proba(X))
+    torch.testing.assert_close(
+        torch.tensor([r for _, r in resumed.rates]), torch.tensor([r for _, r in whole.rates])
+    )
+    # and the question after that, too
+    pa, pb = a.propose(), b.propose()
+    assert pa.index == pb.index
+    torch.testing.assert_close(torch.tensor(pb.score), torch.tensor(pa.score))
+
+
+def test_demo_session_matches_the_active_learner_answered_by_the_oracle(demo_setup, tmp_path):
+    config, setup = demo_setup
+    session = _start(setup, config, tmp_path / "s.jsonl")
+    oracle = OracleTeacher("on")
+    s = _fresh(setup)
+    plain = ActiveLearner(
+        s.symbol, "global", s.pool, OracleTeacher("on"), s.reference, config.candidates, seed=0
+    )
+    for _ in range(config.queries):
+        q = session.current_question()
+        rec = plain.step()
+        assert q.index == rec.index
+        torch.testing.assert_close(torch.tensor(q.belief), torch.tensor(rec.belief))
+        session.answer(q.id, "yes" if oracle.label(q.situation) else "no")
+    torch.testing.assert_close(
+        session.learner.model.predict_proba(setup.X_test), plain.model.predict_proba(setup.X_test)
+    )
+
+
+def test_answers_count_once_and_stale_answers_are_refused(demo_setup, tmp_path):
+    config, setup = demo_setup
+    session = _start(setup, config, tmp_path / "s.jsonl")
+    q1 = session.current_question()
+    assert session.answer(q1.id, "yes").counted
+    again = session.answer(q1.id, "yes")  # a second tab, or a retried request
+    assert not again.counted and again.record.question == 1
+    with pytest.raises(StaleQuestionError, match=f"question {q1.id} is not the one on screen"):
+        session.answer(q1.id, "no")
+    with pytest.raises(StaleQuestionError):
+        session.answer("q99-1", "yes")
+    with pytest.raises(ValueError, match="answer must be one of"):
+        session.answer(session.current_question().id, "maybe")
+    # two tabs answering the same question at once: exactly one counts
+    q2 = session.current_question()
+    results = []
+
+    def tab(answer):
+        try:
+            results.append(session.answer(q2.id, answer).counted)
+        except StaleQuestionError:
+            results.append("refused")
+
+    threads = [threading.Thread(target=tab, args=("no",)) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(map(str, results)) == ["False", "False", "False", "True"]
+    recs = read_session(tmp_path / "s.jsonl").records
+    assert [r.answer for r in recs] == ["yes", "no"] and len(session.records) == 2
+
+
+def test_the_session_file_holds_what_the_issue_asks(demo_setup, tmp_path):
+    config, setup = demo_setup
+    times = iter(float(t) for t in range(100, 200))
+    session = _start(
+        setup,
+        config,
+        tmp_path / "s.jsonl",
+        symbol_path=tmp_path / "on.pt",
+        clock=lambda: next(times),
+    )
+    q = session.current_question()
+    session.answer(q.id, "no")
+    (rec,) = read_session(tmp_path / "s.jsonl", "on", "binary").records
+    assert (rec.question, rec.phase, rec.index, rec.answer) == (1, "query", q.index, "no")
+    assert rec.asked < rec.answered
+    assert Scene.from_dict(rec.situation).names == q.situation.scene.names
+    assert rec.args == q.situation.args
+    torch.testing.assert_close(
+        torch.tensor(rec.features, dtype=torch.float64), session.X_pool[q.index]
+    )
+    assert 0.0 < rec.belief < 1.0 and rec.gain == q.gain
+    loaded = Symbol.load(tmp_path / "on.pt")
+    torch.testing.assert_close(
+        loaded.classifier.predict_proba(setup.X_test),
+        session.learner.model.predict_proba(setup.X_test),
+    )
+
+
+def test_without_demo_the_teacher_gives_the_first_positive_too(tmp_path, monkeypatch):
+    monkeypatch.delitem(ORACLES, "on")  # a symbol without an oracle
+    with pytest.raises(ValueError, match="has no oracle, and demo mode needs one"):
+        TeachingConfig("on", **SMALL)
+    config = TeachingConfig("on", queries=2, demo=False, **SMALL)
+    setup = prepare(config)
+    assert setup.X_test is None
+    answers = ["no", "skip", "yes", "no", "skip", "yes"]
+    whole = _start(setup, config, tmp_path / "w.jsonl")
+    phases = []
+    for a in answers:
+        q = whole.current_question()
+        phases.append(q.phase)
+        assert (q.belief is None) == (q.phase == "initial")
+        whole.answer(q.id, a)
+    assert phases == ["initial"] * 3 + ["query"] * 3 and whole.finished and not whole.rates
+    # the initial phase's no is kept as a label; its skip left the pool unlabelled
+    assert whole.learner.y.tolist() == [1.0, 0.0, 0.0, 1.0]
+    part = _start(setup, config, tmp_path / "p.jsonl")
+    _answer(part, answers[:2])
+    part.close()
+    resumed = _resume(setup, config, tmp_path / "p.jsonl")
+    _answer(resumed, answers[2:])
+    torch.testing.assert_close(resumed.learner.X, whole.learner.X, rtol=0, atol=0)
+    X = whole.X_pool[:20]
+    torch.testing.assert_close(
+        resumed.learner.model.predict_proba(X), whole.learner.model.predict_proba(X)
+    )
+
+
+def test_a_session_that_does_not_replay_is_refused(demo_setup, tmp_path):
+    config, setup = demo_setup
+    path = tmp_path / "s.jsonl"
+    session = _start(setup, config, path)
+    _answer(session, ["yes", "no"])
+    session.close()
+    other = TeachingConfig("on", seed=1, **SMALL)
+    with pytest.raises(SessionError, match="question 1: the learner asks about situation"):
+        TeachingSession(prepare(other), other, path, read_session(path))
+    with pytest.raises(SessionError, match="never overwritten"):
+        open_session(path, config, resume=False)
+    with pytest.raises(SessionError, match="--resume: no session file"):
+        open_session(tmp_path / "none.jsonl", config, resume=True)
+
+
+def test_questions_in_words(demo_setup):
+    _, setup = demo_setup
+    sit = setup.pool[0]
+    labels = object_labels(sit.scene)
+    assert len(set(labels.values())) == len(labels)
+    assert all(v.split()[0] in ("ball", "box", "cylinder", "tray") for v in labels.values())
+    from torchsym.teaching import Question
+
+    q = Question("q1-0", 1, "query", 0, sit, "on", 0.5, 0.1, 0.0)
+    a, b = (labels[n] for n in sit.args)
+    assert q.text == f"Is on({a}, {b}) true here?"
+
+
+def test_the_robot_is_not_wired_yet():
+    with pytest.raises(ValueError, match="--robot is not supported"):
+        TeachingConfig("on", robot=True)

@@ -1,0 +1,305 @@
+"""The web teacher: a local page that shows the robot's question and takes the answer.
+
+A standard-library server (:class:`http.server.ThreadingHTTPServer`) serves one hand-written
+page (``torchsym/static/teach.html``, shipped with the package: no asset is loaded from the
+internet) and a small JSON API over a :class:`~torchsym.teaching.TeachingSession`:
+
+- ``GET /`` the page; ``GET /api/state`` the question on screen, what the learner believes
+  and why it asks, the test rate so far (demo mode), and at the end the summary;
+- ``GET /api/picture/QUESTION_ID/VIEW`` a PNG of the question's situation from one of the two
+  :data:`~torchsym.teaching.VIEWS` (rendered by :mod:`scenegen.render`);
+- ``POST /api/answer`` with ``{"question": ID, "answer": "yes" | "no" | "skip"}``: 200 with the
+  new state, or 409 for a question that is not on screen (not counted).
+
+It binds 127.0.0.1 unless told otherwise. The port is bound before the (slower) session is
+built, so a port in use is reported at once; until the session is ready the page says so.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import logging
+import os
+import re
+import socket
+import threading
+import time
+from collections.abc import Callable
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from typing import Any
+
+from scenegen.scene import Scene
+from torchsym.session import SessionFile
+from torchsym.teaching import (
+    GAIN_MEANING,
+    VIEWS,
+    StaleQuestionError,
+    TeachingConfig,
+    TeachingSession,
+    object_labels,
+    prepare,
+)
+
+__all__ = ["TeachingServer", "page_html", "serve", "session_state"]
+
+logger = logging.getLogger(__name__)
+
+_PICTURE = re.compile(r"^/api/picture/(q\d+-\d+)/([a-z]+)$")
+_MAX_BODY = 10_000
+
+
+def page_html() -> bytes:
+    """The teaching page (HTML with its script and style inline)."""
+    return resources.files("torchsym").joinpath("static/teach.html").read_bytes()
+
+
+def session_state(session: TeachingSession | None, status: str = "") -> dict[str, Any]:
+    """The JSON the page draws: the question on screen, beliefs, rates, the summary.
+
+    Args:
+        session: The session, or ``None`` while it is being prepared.
+        status: What to say while there is no session.
+
+    Returns:
+        A JSON-able dict (``ready`` is false without a session).
+    """
+    if session is None:
+        return {"ready": False, "status": status or "preparing the session..."}
+    q = session.current_question()
+    c = session.config
+    summary = session.summary()
+    question = None
+    if q is not None:
+        question = {
+            "id": q.id,
+            "number": q.number,
+            "phase": q.phase,
+            "text": q.text,
+            "names": list(q.names),
+            "args": list(q.situation.args),
+            "belief": q.belief,
+            "gain": q.gain,
+            "pictures": [
+                {"view": name, "url": f"/api/picture/{q.id}/{name}"} for name, _, _ in VIEWS
+            ],
+        }
+    recent = []
+    for r in session.records[-5:]:
+        labels = object_labels(Scene.from_dict(r.situation))
+        names = [labels.get(a, a) for a in r.args]
+        recent.append({"number": r.question, "answer": r.answer, "names": names})
+    return {
+        "ready": True,
+        "symbol": c.symbol,
+        "strategy": c.strategy,
+        "gain_meaning": GAIN_MEANING[c.strategy],
+        "demo": c.demo,
+        "queries": c.queries,
+        "labels": session.labels_given,
+        "asked": len(session.records),
+        "question": question,
+        "rates": [[n, r] for n, r in session.rates],
+        "recent": recent,
+        "done": session.finished,
+        "summary": summary,
+    }
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server: TeachingServer
+    protocol_version = "HTTP/1.1"
+
+    def log_message(self, format: str, *args: Any) -> None:
+        logger.debug("%s - %s", self.address_string(), format % args)
+
+    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "max-age=3600" if cache else "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.end_headers()
+        self.wfile.write(body)
+
+    def _json(self, status: int, data: dict[str, Any]) -> None:
+        self._send(status, json.dumps(data).encode(), "application/json")
+
+    def do_GET(self) -> None:
+        path = self.path.split("?", 1)[0]
+        session = self.server.session
+        if path in ("/", "/index.html"):
+            self._send(HTTPStatus.OK, page_html(), "text/html; charset=utf-8")
+        elif path == "/api/state":
+            self._json(HTTPStatus.OK, session_state(session, self.server.status))
+        elif (m := _PICTURE.match(path)) is not None and session is not None:
+            self._picture(session, m.group(1), m.group(2))
+        else:
+            self._json(HTTPStatus.NOT_FOUND, {"error": f"no such page: {path}"})
+
+    def _picture(self, session: TeachingSession, qid: str, view: str) -> None:
+        views = [name for name, _, _ in VIEWS]
+        q = session.current_question()
+        if view not in views:
+            self._json(HTTPStatus.NOT_FOUND, {"error": f"no view {view!r}; views: {views}"})
+            return
+        if q is not None and q.id == qid:
+            path = session.pictures(q)[views.index(view)]
+        else:  # an earlier question: its picture if it was drawn
+            number = int(qid[1:].split("-")[0])
+            path = session.pictures_dir / f"q{number:04d}-{view}.png"
+            if not path.exists():
+                self._json(HTTPStatus.NOT_FOUND, {"error": f"no picture of {qid}"})
+                return
+        self._send(HTTPStatus.OK, path.read_bytes(), "image/png", cache=True)
+
+    def do_POST(self) -> None:
+        session = self.server.session
+        if self.path != "/api/answer":
+            self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint: {self.path}"})
+            return
+        try:
+            n = int(self.headers.get("Content-Length", "0"))
+        except ValueError:
+            n = -1
+        if not 0 <= n <= _MAX_BODY:
+            self._json(HTTPStatus.BAD_REQUEST, {"error": "bad Content-Length"})
+            return
+        try:
+            body = json.loads(self.rfile.read(n) or b"{}")
+            qid, answer = body["question"], body["answer"]
+            if not isinstance(qid, str) or not isinstance(answer, str):
+                raise TypeError("question and answer must be strings")
+        except (ValueError, KeyError, TypeError) as e:
+            self._json(HTTPStatus.BAD_REQUEST, {"error": f"expected {{question, answer}}: {e}"})
+            return
+        if session is None:
+            self._json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": "the session is not ready"})
+            return
+        try:
+            outcome = session.answer(qid, answer)
+        except StaleQuestionError as e:
+            self._json(HTTPStatus.CONFLICT, {"error": str(e), "state": session_state(session)})
+            return
+        except ValueError as e:
+            self._json(HTTPStatus.BAD_REQUEST, {"error": str(e)})
+            return
+        self.server.answered(session, outcome.counted)
+        self._json(HTTPStatus.OK, {"counted": outcome.counted, "state": session_state(session)})
+
+
+class TeachingServer(ThreadingHTTPServer):
+    """The teaching page's server; bind first, attach the session when it is ready.
+
+    Args:
+        host: Address to bind (default ``127.0.0.1``: this machine only).
+        port: Port (0 picks a free one; see :attr:`url`).
+
+    Raises:
+        OSError: If the port is in use or the address cannot be bound, with a one-line
+            message naming them.
+    """
+
+    daemon_threads = True
+    allow_reuse_address = False  # a port held by another session is an error, not shared
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765) -> None:
+        self.session: TeachingSession | None = None
+        self.status = "preparing the session (sampling situations)..."
+        self.done = threading.Event()
+        if ":" in host:  # an IPv6 address
+            self.address_family = socket.AF_INET6
+        try:
+            super().__init__((host, port), _Handler)
+        except OSError as e:
+            if e.errno == errno.EADDRINUSE:
+                raise OSError(
+                    f"port {port} on {host} is in use; choose another with --port"
+                ) from None
+            raise OSError(f"cannot listen on {host}:{port}: {e.strerror or e}") from None
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        host, port = self.server_address[:2]
+        shown = f"[{host}]" if ":" in str(host) else host
+        return f"http://{shown}:{port}/"
+
+    def attach(self, session: TeachingSession) -> None:
+        """Serve this session from now on."""
+        self.session = session
+        if session.finished:
+            self.done.set()
+
+    def answered(self, session: TeachingSession, counted: bool) -> None:
+        """Called after each answer (sets :attr:`done` when the session finished)."""
+        if session.finished:
+            self.done.set()
+
+
+def serve(
+    config: TeachingConfig,
+    path: str | os.PathLike[str],
+    previous: SessionFile | None,
+    symbol_path: str | os.PathLike[str] | None,
+    host: str = "127.0.0.1",
+    port: int = 8765,
+    say: Callable[[str], None] = logger.info,
+) -> int:
+    """Run a teaching session in the browser until Ctrl-C.
+
+    Binds the port first (a port in use fails at once), serves a "preparing" page while the
+    bank is sampled, then the questions; after the last answer it keeps serving the summary
+    until interrupted.
+
+    Args:
+        config: The settings (:func:`~torchsym.teaching.open_session`'s).
+        path: The session file.
+        previous: Its contents when resuming, else ``None``.
+        symbol_path: Where the symbol is saved after every label.
+        host: Address to bind.
+        port: Port to bind (0: any free one).
+        say: Where progress messages go (the command prints them).
+
+    Returns:
+        The exit status, 0.
+
+    Raises:
+        OSError: If the port cannot be bound.
+    """
+    server = TeachingServer(host, port)
+    thread = threading.Thread(target=server.serve_forever, name="torchsym-web", daemon=True)
+    thread.start()
+    session: TeachingSession | None = None
+    try:
+        say(f"teaching page: {server.url} (Ctrl-C stops)")
+        setup = prepare(config)
+        session = TeachingSession(setup, config, path, previous, symbol_path)
+        server.attach(session)
+        if previous is not None:
+            q = session.current_question()
+            nxt = "finished" if q is None else f"question {q.number} next"
+            say(f"resumed {path}: {len(previous.records)} answers replayed; {nxt}")
+        say(f"ready: open {server.url} in a browser")
+        while not server.done.is_set():
+            time.sleep(0.2)
+        s = session.summary()
+        rate = "" if s["test_rate"] is None else f"; test rate {s['test_rate']:.3f}"
+        say(
+            f"{s['finished']}: {s['answers']['yes']} yes, {s['answers']['no']} no, "
+            f"{s['answers']['skip']} skipped{rate}; saved {s['symbol_file']}; session file "
+            f"{s['session_file']}. The page shows the summary; Ctrl-C stops the server."
+        )
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        n = 0 if session is None else len(session.records)
+        say(f"stopped; {n} answers are in {path}" + (" (resume with --resume)" if n else ""))
+        return 0
+    finally:
+        server.shutdown()
+        server.server_close()
+        if session is not None:
+            session.close()
