@@ -7,6 +7,7 @@
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
     torchsym teach on [--teacher web|terminal] [--queries 20] [--session FILE] [--resume]
+    torchsym cleanup [--groundings active,random,oracle] [--queries 10,20] [--runs 30] -o DIR
     torchsym --version
 """
 
@@ -97,6 +98,20 @@ def _parser() -> argparse.ArgumentParser:
     tp.add_argument("--reference", type=_count, default=100, help="reference situations (global)")
     tp.add_argument("--test", type=_count, default=1000, help="test situations (demo mode)")
     tp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
+    kp = sub.add_parser("cleanup", help="the paper's experiment 3: rewards.csv and fig5.png")
+    kp.add_argument("--groundings", default="active,random,oracle", help="comma-separated")
+    kp.add_argument("--queries", default="10,20", help="comma-separated query counts")
+    kp.add_argument("--runs", type=_count, default=30)
+    kp.add_argument("--actions", type=_count, default=15, help="planned actions per run")
+    kp.add_argument("--seed", type=int, default=0)
+    kp.add_argument("--transitions", type=_count, default=300, help="explored per run")
+    kp.add_argument("--episode", type=_count, default=20, help="actions per exploration table")
+    kp.add_argument("--pool", type=_count, default=1000, help="inside situations in the bank")
+    kp.add_argument("--candidates", type=_count, default=200, help="fresh candidates per query")
+    kp.add_argument("--horizon", type=_count, default=4, help="PRADA's horizon")
+    kp.add_argument("--samples", type=_count, default=3000, help="PRADA's sampled sequences")
+    kp.add_argument("--discount", type=float, default=0.95, help="of reward and planner")
+    kp.add_argument("-o", "--output", required=True, help="output folder")
     return p
 
 
@@ -142,6 +157,8 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     try:
         if a.robot:
             from torchsym.experiments import run_robot_experiment
+
+            _one_thread()
 
             out = run_robot_experiment(
                 a.output,
@@ -190,37 +207,23 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 def _cmd_learn(a: argparse.Namespace) -> int:
     import time
 
-    import torch
-
-    from scenegen.samplers import sample_scenes
-    from torchsym.calibration import symbol_classifier
-    from torchsym.data import SYMBOL_FEATURES
-    from torchsym.features import feature_map, situations
+    from torchsym.data import learning_setup
     from torchsym.learning import ActiveLearner, classification_rate
-    from torchsym.symbols import Symbol
     from torchsym.teachers import OracleTeacher
 
-    torch.manual_seed(a.seed)
     out = a.output or f"{a.symbol}.pt"
-    fmap = feature_map(SYMBOL_FEATURES[a.symbol])
     t0 = time.perf_counter()
     print(
         f"sampling {a.pool} {a.symbol} situations for the bank and {a.test} for the test set",
         file=sys.stderr,
     )
-    pool = situations(sample_scenes(a.symbol, a.pool, seed=a.seed))
-    test = situations(sample_scenes(a.symbol, a.test, seed=a.seed + 1_000_003))
+    setup = learning_setup(a.symbol, a.pool, a.test, a.strategy, a.reference, a.seed)
+    symbol, pool, ref = setup.symbol, setup.pool, setup.reference
+    X_test, y_test = setup.X_test, setup.y_test
     teacher = OracleTeacher(a.symbol)
-    X_test = fmap(test)
-    y_test = torch.tensor([OracleTeacher(a.symbol).label(s) for s in test], dtype=X_test.dtype)
-    symbol = Symbol(a.symbol, fmap.arity, fmap, symbol_classifier(a.symbol))
     if a.robot:
+        _one_thread()
         return _learn_with_robot(a, symbol, teacher, X_test, y_test, out, t0)
-    ref = None
-    if a.strategy == "global":
-        g = torch.Generator().manual_seed(a.seed)
-        idx = torch.randperm(len(pool), generator=g)[: a.reference].tolist()
-        ref = [pool[i] for i in idx]
     learner = ActiveLearner(symbol, a.strategy, pool, teacher, ref, a.candidates, seed=a.seed)
     first = learner.history[0]
     rate = float(classification_rate(learner.model, X_test, y_test))
@@ -287,6 +290,17 @@ def _learn_with_robot(
     return 0
 
 
+def _one_thread() -> None:
+    """Run torch on one thread for the robot's planning.
+
+    Its tensors are small; with two threads on a busy 2-core machine one query of experiment 2
+    took 76 s against 6.6 s on one thread.
+    """
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def _atom(symbol: str, situation: object) -> str:
     return f"{symbol}({','.join(situation.args)})"  # type: ignore[attr-defined]
 
@@ -303,6 +317,8 @@ def _cmd_teach(a: argparse.Namespace) -> int:
     )  # fmt: skip
     path = a.session or f"{a.symbol}-session.jsonl"
     config, previous = open_session(path, config, a.resume)
+    if config.robot:  # from the header when resuming
+        _one_thread()
     out = a.output or f"{a.symbol}.pt"
     if a.teacher == "terminal":
         from torchsym.terminal import run_terminal
@@ -343,6 +359,67 @@ def _cmd_state(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_cleanup(a: argparse.Namespace) -> int:
+    """``torchsym cleanup``: experiment 3 (``torchsym.cleanup_experiment``)."""
+    from tqdm import tqdm
+
+    from torchsym.cleanup_experiment import GROUNDINGS, STRATEGIES, run_cleanup_experiment
+
+    groundings = [g.strip() for g in a.groundings.split(",") if g.strip()]
+    bad = [g for g in groundings if g not in GROUNDINGS]
+    if bad or not groundings:
+        print(
+            f"torchsym: error: --groundings: unknown {bad or groundings}; known: "
+            f"{', '.join(GROUNDINGS)}",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        queries = [int(q) for q in a.queries.split(",") if q.strip()]
+    except ValueError:
+        queries = []
+    if not queries or min(queries) < 1:
+        print(
+            f"torchsym: error: --queries: expected whole numbers >= 1 like 10,20, got "
+            f"{a.queries!r}",
+            file=sys.stderr,
+        )
+        return 2
+    learned = len({g for g in groundings if g in STRATEGIES}) * len(set(queries))
+    per_run = learned + ("oracle" in groundings)
+    bars: list[tqdm] = []  # made at the first action, after the arguments are checked
+
+    def progress(g: str, q: int, r: int, t: int) -> None:
+        if not bars:
+            bars.append(tqdm(total=a.runs * per_run * a.actions, unit="action", file=sys.stderr))
+        bars[0].set_description(f"run {r} {g}{f'/{q}' if q else ''}")
+        bars[0].update(1)
+
+    try:
+        out = run_cleanup_experiment(
+            a.output,
+            groundings,
+            queries,
+            a.runs,
+            a.actions,
+            a.seed,
+            transitions=a.transitions,
+            episode=a.episode,
+            pool=a.pool,
+            candidates=a.candidates,
+            discount=a.discount,
+            horizon=a.horizon,
+            samples=a.samples,
+            progress=progress,
+        )
+    finally:
+        for bar in bars:
+            bar.close()
+    files = ("rewards.csv", "fig5.png", "runs.csv", "settings.csv", "config.json", "rules/")
+    print(f"wrote {', '.join(str(out / f) for f in files)}", file=sys.stderr)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``torchsym`` command line; returns the exit status."""
     from scenegen.scene import SceneFormatError
@@ -355,6 +432,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "experiment": _cmd_experiment,
             "calibrate": _cmd_calibrate,
             "teach": _cmd_teach,
+            "cleanup": _cmd_cleanup,
         }[a.command](a)
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)

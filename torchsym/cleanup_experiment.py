@@ -1,0 +1,523 @@
+"""The paper's experiment 3 (sec. 4.4, Fig. 5): relational RL on the clean-up table.
+
+Each run ``r``:
+
+1. **Learn** ``inside(X,Y)`` for the learned groundings: one :class:`~torchsym.learning.
+   ActiveLearner` per strategy (``active``: the local criterion, as in the paper; ``random``)
+   on a bank of ``pool`` situations from the ``inside`` sampler, starting from a positive
+   example, with the oracle teacher. The learner is stopped at each number of ``queries``
+   (``10,20``: the symbol after 10 queries, then after 20, of the same learner). The
+   ``oracle`` grounding needs no learning.
+2. **Explore**: random actions in fresh clean-up worlds (episodes of ``episode`` actions,
+   ``transitions`` in all): with probability :data:`EXPLORE_ANY` any ground action, otherwise
+   one that can change something. The one true trajectory is perceived through every
+   grounding, so all groundings learn from the same experience.
+3. **Learn the rules**: NID rules (:func:`torchsym.relational.learning.learn_rules`) from the
+   perceived transitions of each grounding; written as text to
+   ``rules/<grounding>-<queries>-run<r>.txt``.
+4. **Act** for ``actions`` steps with PRADA (:class:`torchsym.relational.prada.PRADA`, reward
+   :class:`~torchsym.relational.prada.AtomCountReward` over the goal atoms
+   :func:`torchsym.cleanup.goal_atoms`) on a fresh clean-up table, the same table and noise
+   stream for every grounding of the run, planning from the belief of the grounding and
+   recording the *real* (oracle) discounted cumulative reward after each action.
+
+The ``optimal`` curve is that of :func:`torchsym.cleanup.optimal_actions` on the run's table
+(every action succeeding as intended), :func:`torchsym.cleanup.optimal_curve`.
+
+Outputs in ``DIR``: ``runs.csv`` (:data:`RUN_COLUMNS`, one row per action, appended as it
+happens), ``settings.csv`` (:data:`SETTING_COLUMNS`, one row per grounding and run: how well
+``inside`` was learned, how many rules, timing), ``rewards.csv`` (:data:`REWARD_COLUMNS`,
+mean and std over runs per step, rewritten after every run), the rules, ``config.json`` and
+``fig5.png`` (:func:`plot_fig5`). ``optimal`` and ``oracle`` rows have ``queries`` 0. Step 0
+is before the first action (reward 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from scenegen.samplers import sample_scene, scene_rng
+from torchsym.cleanup import (
+    CleanupNoise,
+    CleanupWorld,
+    Snapshot,
+    cumulative_rewards,
+    goal_atoms,
+    objects_in_place,
+    optimal_actions,
+    optimal_curve,
+    perceive,
+)
+from torchsym.experiments import _output_folder, _write_json
+from torchsym.features import Situation
+from torchsym.relational.atoms import Atom, Transition
+from torchsym.symbols import Symbol
+
+__all__ = [
+    "EXPLORE_ANY",
+    "GROUNDINGS",
+    "REWARD_COLUMNS",
+    "RUN_COLUMNS",
+    "SETTING_COLUMNS",
+    "STRATEGIES",
+    "Step",
+    "explore",
+    "learn_inside",
+    "plot_fig5",
+    "run_cleanup_experiment",
+]
+
+GROUNDINGS = ("active", "random", "oracle", "optimal")
+"""The settings of Fig. 5 (``optimal`` is always written)."""
+
+STRATEGIES = {"active": "local", "random": "random"}
+"""The :class:`~torchsym.learning.ActiveLearner` strategy of each learned grounding."""
+
+REWARD_COLUMNS = ("grounding", "queries", "step", "mean", "std", "runs")
+"""The columns of ``rewards.csv``, exactly."""
+
+RUN_COLUMNS = ("grounding", "queries", "run", "step", "action", "in_place", "reward", "cumulative")
+"""The columns of ``runs.csv``: per action, the objects in place after it, its reward and the
+discounted cumulative reward."""
+
+SETTING_COLUMNS = (
+    "grounding",
+    "queries",
+    "run",
+    "inside_accuracy",
+    "inside_errors",
+    "inside_pairs",
+    "rules",
+    "seconds_rules",
+    "seconds_acting",
+)
+"""The columns of ``settings.csv``: how ``inside`` was perceived on the explored states
+(accuracy against the oracle over every (object, tray) pair), the number of learned rules and
+the time of rule learning and of acting."""
+
+EXPLORE_ANY = 0.2
+"""Probability that the random explorer tries any ground action (often an invalid one)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """One explored step of the true world.
+
+    Attributes:
+        before: The world before the action.
+        action: The action.
+        after: The world after it.
+    """
+
+    before: Snapshot
+    action: Atom
+    after: Snapshot
+
+
+def explore(
+    world: CleanupWorld, steps: int, rng: np.random.Generator, any_action: float = EXPLORE_ANY
+) -> list[Step]:
+    """Random actions in a world.
+
+    With probability ``any_action`` any ground action, else one that can change something
+    (:meth:`~torchsym.cleanup.CleanupWorld.valid_actions`).
+
+    Args:
+        world: The world (changed in place).
+        steps: How many actions.
+        rng: Chooses the actions (the world's own stream draws the noise).
+        any_action: Probability of an action drawn from all of them.
+
+    Returns:
+        The steps, in order.
+    """
+    out = []
+    for _ in range(steps):
+        pool = world.actions() if rng.random() < any_action else world.valid_actions()
+        a = pool[int(rng.integers(len(pool)))]
+        before = out[-1].after if out else world.snapshot()
+        world.step(a)
+        out.append(Step(before, a, world.snapshot()))
+    return out
+
+
+def learn_inside(
+    strategy: str,
+    queries: Sequence[int],
+    pool: Sequence[Situation],
+    candidates: int = 200,
+    seed: int = 0,
+) -> dict[int, Symbol]:
+    """Learn ``inside`` with the oracle teacher, keeping the symbol after each query count.
+
+    Args:
+        strategy: ``"local"``, ``"random"`` or ``"global"``.
+        queries: Query counts (after the initial positive example), e.g. ``(10, 20)``.
+        pool: The bank of ``inside`` situations.
+        candidates: Fresh candidates per query.
+        seed: The learner's seed (the initial example, the candidates).
+
+    Returns:
+        Query count -> the symbol as it was after that many queries.
+    """
+    from torchsym.calibration import symbol_classifier
+    from torchsym.data import SYMBOL_FEATURES
+    from torchsym.features import feature_map
+    from torchsym.learning import ActiveLearner
+    from torchsym.models import GPSymbolClassifier
+    from torchsym.teachers import OracleTeacher
+
+    fmap = feature_map(SYMBOL_FEATURES["inside"])
+    symbol = Symbol("inside", 2, fmap, symbol_classifier("inside"))
+    learner = ActiveLearner(
+        symbol, strategy, pool, OracleTeacher("inside"), candidates=candidates, seed=seed
+    )
+    out: dict[int, Symbol] = {}
+    for q in sorted(set(queries)):
+        while len(learner.history) - 1 < q:
+            learner.step()
+        clf = GPSymbolClassifier.from_state(symbol.classifier.state())
+        out[q] = Symbol("inside", 2, fmap, clf)
+    return out
+
+
+def _check(
+    groundings: Sequence[str],
+    queries: Sequence[int],
+    sizes: dict[str, int],
+    discount: float,
+) -> tuple[list[str], list[int]]:
+    bad = [g for g in groundings if g not in GROUNDINGS]
+    if bad or not groundings:
+        raise ValueError(
+            f"run_cleanup_experiment: unknown groundings {bad or list(groundings)}; known: "
+            f"{', '.join(GROUNDINGS)}"
+        )
+    gs = [g for g in dict.fromkeys(groundings) if g != "optimal"]
+    qs = sorted(set(int(q) for q in queries))
+    learned = [g for g in gs if g in STRATEGIES]
+    if learned and (not qs or qs[0] < 1):
+        raise ValueError(f"run_cleanup_experiment: queries must be >= 1, got {list(queries)}")
+    for name, v in sizes.items():
+        if int(v) != v or v < 1:
+            raise ValueError(f"run_cleanup_experiment: {name} must be an integer >= 1, got {v}")
+    if learned and sizes["pool"] < qs[-1] + 2:
+        raise ValueError(
+            f"run_cleanup_experiment: pool ({sizes['pool']}) must exceed the largest queries "
+            f"({qs[-1]}) + 1"
+        )
+    if not (0.0 < discount <= 1.0) or not math.isfinite(discount):
+        raise ValueError(f"run_cleanup_experiment: discount must be in (0, 1], got {discount}")
+    return gs, qs if learned else []
+
+
+def _relational() -> tuple[Any, Any, Any]:
+    """``learn_rules``, ``PRADA``, ``AtomCountReward`` (a clear error while they are missing)."""
+    try:
+        from torchsym.relational.learning import learn_rules
+        from torchsym.relational.prada import PRADA, AtomCountReward
+    except ImportError as e:
+        raise ValueError(
+            f"run_cleanup_experiment: the relational learner or planner is missing ({e})"
+        ) from None
+    return learn_rules, PRADA, AtomCountReward
+
+
+def run_cleanup_experiment(
+    out: str | Path,
+    groundings: Sequence[str] = ("active", "random", "oracle"),
+    queries: Sequence[int] = (10, 20),
+    runs: int = 30,
+    actions: int = 15,
+    seed: int = 0,
+    *,
+    transitions: int = 300,
+    episode: int = 20,
+    pool: int = 1000,
+    candidates: int = 200,
+    discount: float = 0.95,
+    horizon: int = 4,
+    samples: int = 3000,
+    noise: CleanupNoise | None = None,
+    rule_options: dict[str, Any] | None = None,
+    planner_options: dict[str, Any] | None = None,
+    progress: Callable[[str, int, int, int], None] | None = None,
+) -> Path:
+    """Run experiment 3 and write its outputs (see the module docstring) to ``out``.
+
+    Args:
+        out: Output folder (made if missing).
+        groundings: Of ``active``, ``random``, ``oracle`` (``optimal`` is always added).
+        queries: Query counts of the learned groundings.
+        runs: Runs (each learns the symbols and the rules anew).
+        actions: Actions per run with the planner.
+        seed: Base seed: scenes, learners, exploration, noise and planner all derive from it
+            and the run index.
+        transitions: Explored transitions per run.
+        episode: Actions per exploration episode (a fresh table each).
+        pool: Bank of ``inside`` situations per run.
+        candidates: Candidates per query of the symbol learner.
+        discount: ``gamma`` of the real reward and of the planner.
+        horizon: The planner's horizon.
+        samples: The planner's sampled action sequences.
+        noise: The world's noise (default :class:`~torchsym.cleanup.CleanupNoise`).
+        rule_options: More keyword arguments of ``learn_rules`` (``alpha``, ``p_min``...).
+        planner_options: More keyword arguments of ``PRADA`` (``noise_softener``...).
+        progress: Called with ``(grounding, queries, run, step)`` after every action.
+
+    Returns:
+        The output folder.
+
+    Raises:
+        ValueError: For unknown groundings, bad sizes, an output path that is a file, or a
+            missing rule learner or planner; checked before any work.
+    """
+    sizes = {
+        "runs": runs,
+        "actions": actions,
+        "transitions": transitions,
+        "episode": episode,
+        "pool": pool,
+        "candidates": candidates,
+        "horizon": horizon,
+        "samples": samples,
+    }
+    gs, qs = _check(groundings, queries, sizes, discount)
+    learn_rules, PRADA, AtomCountReward = _relational()
+    out = _output_folder(out, "run_cleanup_experiment")
+    (out / "rules").mkdir(exist_ok=True)
+    noise = noise if noise is not None else CleanupNoise()
+    settings = [(g, q) for g in gs for q in (qs if g in STRATEGIES else [0])]
+    config: dict[str, Any] = {
+        "groundings": gs,
+        "queries": qs,
+        "runs": runs,
+        "actions": actions,
+        "seed": seed,
+        "transitions": transitions,
+        "episode": episode,
+        "pool": pool,
+        "candidates": candidates,
+        "discount": discount,
+        "horizon": horizon,
+        "samples": samples,
+        "strategies": {g: STRATEGIES[g] for g in gs if g in STRATEGIES},
+        "explore_any": EXPLORE_ANY,
+        "noise": dataclasses.asdict(noise),
+        "rule_options": dict(rule_options or {}),
+        "planner_options": dict(planner_options or {}),
+        "threads": torch.get_num_threads(),
+        "runs_done": 0,
+        "seconds": {},
+        "finished": False,
+    }
+    runs_csv, settings_csv = out / "runs.csv", out / "settings.csv"
+    runs_csv.write_text(",".join(RUN_COLUMNS) + "\n", encoding="utf-8")
+    settings_csv.write_text(",".join(SETTING_COLUMNS) + "\n", encoding="utf-8")
+    curves: dict[tuple[str, int], list[list[float]]] = {s: [] for s in settings}
+    curves[("optimal", 0)] = []
+    _write_json(out / "config.json", config)
+    t_all = time.perf_counter()
+    secs: dict[str, float] = {}
+    for r in range(runs):
+        t0 = time.perf_counter()
+        table = sample_scene("cleanup", scene_rng(seed, "cleanup/act", r))
+        # 1. the symbols
+        symbols: dict[tuple[str, int], str | Symbol] = {("oracle", 0): "oracle"}
+        learned = [g for g in gs if g in STRATEGIES]
+        if learned:
+            bank = [
+                Situation(s, tuple(s.query.args))  # type: ignore[union-attr]
+                for s in (
+                    sample_scene("inside", scene_rng(seed, f"inside/run{r}", i))
+                    for i in range(pool)
+                )
+            ]
+            for g in learned:
+                for q, sym in learn_inside(STRATEGIES[g], qs, bank, candidates, seed + r).items():
+                    symbols[(g, q)] = sym
+        secs["symbols"] = secs.get("symbols", 0.0) + time.perf_counter() - t0
+        # 2. one true trajectory, perceived through every grounding
+        t0 = time.perf_counter()
+        rng = np.random.default_rng([seed, r, 1])
+        steps: list[Step] = []
+        e = 0
+        while len(steps) < transitions:
+            scene = sample_scene("cleanup", scene_rng(seed, "cleanup/explore", r * 100_000 + e))
+            world = CleanupWorld(scene, np.random.default_rng([seed, r, 2, e]), noise)
+            steps += explore(world, min(episode, transitions - len(steps)), rng)
+            e += 1
+        secs["explore"] = secs.get("explore", 0.0) + time.perf_counter() - t0
+        # 3-4. rules and acting per grounding
+        for g, q in settings:
+            grounding = symbols[(g, q)]
+            t0 = time.perf_counter()
+            data, accuracy, errors, pairs = _perceived(steps, grounding)
+            rules = learn_rules(data, seed=seed + r, **(rule_options or {}))
+            (out / "rules" / f"{g}-{q}-run{r}.txt").write_text(rules.text(), encoding="utf-8")
+            t_rules = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            world = CleanupWorld(table, np.random.default_rng([seed, r, 3]), noise)
+            planner = PRADA(
+                rules,
+                AtomCountReward(goal_atoms(world)),
+                horizon=horizon,
+                samples=samples,
+                discount=discount,
+                seed=seed + r,
+                **(planner_options or {}),
+            )
+            counts = [objects_in_place(world)]
+            acts: list[str] = []
+            for t in range(1, actions + 1):
+                belief = world.observe(grounding)[1]
+                a = planner.plan(belief, objects=world.names, actions=world.actions())
+                world.step(a)
+                counts.append(objects_in_place(world))
+                acts.append(str(a))
+                if progress is not None:
+                    progress(g, q, r, t)
+            t_act = time.perf_counter() - t0
+            curve = cumulative_rewards(counts, discount)
+            curves[(g, q)].append(curve)
+            _append_run(runs_csv, g, q, r, acts, counts, curve)
+            with open(settings_csv, "a", encoding="utf-8") as f:
+                f.write(
+                    f"{g},{q},{r},{accuracy:.6f},{errors},{pairs},{len(rules)},"
+                    f"{t_rules:.3f},{t_act:.3f}\n"
+                )
+            secs[f"{g}-{q}/rules"] = secs.get(f"{g}-{q}/rules", 0.0) + t_rules
+            secs[f"{g}-{q}/acting"] = secs.get(f"{g}-{q}/acting", 0.0) + t_act
+        # the optimal behaviour on the same table
+        plan = optimal_actions(table)
+        m = len(plan) // 2
+        curve = optimal_curve(m, actions, discount)
+        curves[("optimal", 0)].append(curve)
+        counts = [objects_in_place(table)]
+        for t in range(1, actions + 1):
+            counts.append(counts[0] + min(t // 2, m))
+        _append_run(runs_csv, "optimal", 0, r, [str(a) for a in plan[:actions]], counts, curve)
+        _write_rewards(out / "rewards.csv", curves)
+        config["runs_done"] = r + 1
+        config["seconds"] = {k: round(v, 2) for k, v in secs.items()}
+        config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
+        _write_json(out / "config.json", config)
+    config["finished"] = True
+    _write_json(out / "config.json", config)
+    plot_fig5(out / "rewards.csv", out / "fig5.png")
+    return out
+
+
+def _perceived(
+    steps: Sequence[Step], grounding: str | Symbol
+) -> tuple[list[Transition], float, int, int]:
+    """The transitions as the grounding perceives them, and how well it sees ``inside``.
+
+    Returns:
+        ``(transitions, accuracy, errors, pairs)``: accuracy of the thresholded ``inside``
+        atoms against the oracle over every (object, tray) pair of the explored states.
+    """
+    index: dict[int, int] = {}
+    snaps: list[Snapshot] = []
+    for s in steps:  # consecutive steps share a snapshot: perceive each once
+        for snap in (s.before, s.after):
+            if id(snap) not in index:
+                index[id(snap)] = len(snaps)
+                snaps.append(snap)
+    seen = perceive(snaps, grounding)
+    truth = seen if isinstance(grounding, str) else perceive(snaps, "oracle")
+    errors = pairs = 0
+    for (_, b), (_, bt) in zip(seen, truth, strict=True):
+        for a, p in bt.items():
+            if a.predicate == "inside":
+                pairs += 1
+                errors += int((b[a] > 0.5) != (p > 0.5))
+    data = [
+        Transition(seen[index[id(s.before)]][0], s.action, seen[index[id(s.after)]][0])
+        for s in steps
+    ]
+    return data, 1.0 - errors / max(pairs, 1), errors, pairs
+
+
+def _append_run(
+    path: Path,
+    grounding: str,
+    queries: int,
+    run: int,
+    acts: Sequence[str],
+    counts: Sequence[int],
+    curve: Sequence[float],
+) -> None:
+    with open(path, "a", encoding="utf-8") as f:
+        for t in range(1, len(counts)):
+            a = acts[t - 1] if t - 1 < len(acts) else ""
+            f.write(
+                f"{grounding},{queries},{run},{t},{a},{counts[t]},"
+                f"{counts[t] - counts[t - 1]},{curve[t]:.6f}\n"
+            )
+
+
+def _write_rewards(path: Path, curves: dict[tuple[str, int], list[list[float]]]) -> None:
+    lines = [",".join(REWARD_COLUMNS)]
+    for (g, q), runs in curves.items():
+        if not runs:
+            continue
+        c = torch.tensor(runs, dtype=torch.float64)  # R x (T + 1)
+        mean = c.mean(0)
+        std = c.std(0) if len(runs) > 1 else torch.zeros_like(mean)
+        lines += [f"{g},{q},{t},{mean[t]:.6f},{std[t]:.6f},{len(runs)}" for t in range(c.shape[1])]
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def plot_fig5(rewards: str | Path, path: str | Path) -> None:
+    """Draw Fig. 5 from ``rewards.csv``: mean discounted cumulative reward ± std per setting.
+
+    Args:
+        rewards: The CSV written by :func:`run_cleanup_experiment`.
+        path: The PNG to write.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = Path(rewards).read_text(encoding="utf-8").splitlines()[1:]
+    table: dict[tuple[str, int], list[tuple[int, float, float]]] = {}
+    for line in rows:
+        g, q, t, mean, std, _ = line.split(",")
+        table.setdefault((g, int(q)), []).append((int(t), float(mean), float(std)))
+    fig = Figure(figsize=(6.4, 4.2))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    styles = {"optimal": "-", "oracle": "-.", "active": "-", "random": ":"}
+    colors = {"optimal": "black", "oracle": "tab:green"}
+    shades = {"active": ("tab:blue", "navy"), "random": ("tab:orange", "darkred")}
+    qs = sorted({q for (g, q) in table if g in shades})
+    for (g, q), pts in table.items():
+        t, m, sd = (np.array(v) for v in zip(*pts, strict=True))
+        if g in shades:
+            lo, hi = shades[g]
+            color = lo if len(qs) < 2 or q == qs[0] else hi
+            label = f"{g}, {q} queries"
+        else:
+            color, label = colors.get(g, "grey"), g
+        ax.plot(
+            t, m, styles.get(g, "--"), color=color, label=label, lw=2 if g == "optimal" else 1.5
+        )
+        if g != "optimal":
+            ax.fill_between(t, m - sd, m + sd, color=color, alpha=0.12, lw=0)
+    ax.set_xlabel("actions")
+    ax.set_ylabel("discounted cumulative reward")
+    ax.set_title("Experiment 3: clean-up with learned symbols")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
