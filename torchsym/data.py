@@ -2,21 +2,35 @@
 
 Experiment 1, the calibration of the symbols' hyperparameters and the command line all draw
 their banks and test sets through :func:`symbol_data`, so the same seed gives the same data
-everywhere.
+everywhere. ``torchsym learn`` and the teaching sessions (:mod:`torchsym.teaching`) set up
+their learner through :func:`learning_setup`: the same seed gives them the same bank, test set,
+references and unfitted symbol.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
 from scenegen.oracles import ORACLES
 from scenegen.samplers import sample_scenes
-from torchsym.features import FeatureMap, feature_map, situations
+from torchsym.features import FeatureMap, Situation, feature_map, situations
 
-__all__ = ["SYMBOL_FEATURES", "TEST_SEED_OFFSET", "SymbolData", "labelled", "symbol_data"]
+if TYPE_CHECKING:
+    from torchsym.symbols import Symbol
+
+__all__ = [
+    "SYMBOL_FEATURES",
+    "TEST_SEED_OFFSET",
+    "LearningSetup",
+    "SymbolData",
+    "labelled",
+    "learning_setup",
+    "symbol_data",
+]
 
 SYMBOL_FEATURES = {"upright": "unary", "on": "binary", "close": "binary", "inside": "binary"}
 """The feature map of each symbol with an oracle."""
@@ -95,3 +109,76 @@ def symbol_data(symbol: str, bank: int, test: int, seed: int = 0) -> SymbolData:
     X_bank, y_bank = labelled(symbol, bank, seed)
     X_test, y_test = labelled(symbol, test, seed + TEST_SEED_OFFSET)
     return SymbolData(symbol, feature_map(SYMBOL_FEATURES[symbol]), X_bank, y_bank, X_test, y_test)
+
+
+@dataclasses.dataclass
+class LearningSetup:
+    """What an active learner of one symbol starts from (:func:`learning_setup`).
+
+    Attributes:
+        symbol: The symbol, with an unfitted classifier
+            (:func:`torchsym.calibration.symbol_classifier`).
+        pool: The bank of situations, ``N``.
+        reference: Reference situations (``"global"``), or ``None``.
+        X_test: Test features, ``T x d``, or ``None`` (no test set).
+        y_test: Oracle labels of the test set, ``T``, or ``None``.
+    """
+
+    symbol: Symbol
+    pool: list[Situation]
+    reference: list[Situation] | None
+    X_test: Tensor | None
+    y_test: Tensor | None
+
+
+def learning_setup(
+    symbol: str,
+    pool: int,
+    test: int | None,
+    strategy: str,
+    reference: int,
+    seed: int = 0,
+) -> LearningSetup:
+    """Seed torch, sample the bank and the test set, and make the symbol and the references.
+
+    This is the setup of ``torchsym learn`` and of a teaching session: ``torch.manual_seed(seed)``,
+    the bank (``seed``), the test set (``seed + TEST_SEED_OFFSET``, labelled by the oracle), an
+    unfitted symbol, and for ``"global"`` the first ``reference`` situations of a seeded
+    permutation of the bank.
+
+    Args:
+        symbol: A symbol of :data:`SYMBOL_FEATURES`.
+        pool: Bank size ``N``.
+        test: Test set size ``T``, or ``None`` for no test set (and no oracle).
+        strategy: ``"random"``, ``"local"`` or ``"global"`` (only ``"global"`` has references).
+        reference: Reference situations for ``"global"``.
+        seed: The seed.
+
+    Returns:
+        The setup.
+
+    Raises:
+        KeyError: For a symbol without a feature map.
+    """
+    from torchsym.calibration import symbol_classifier
+    from torchsym.symbols import Symbol
+    from torchsym.teachers import OracleTeacher
+
+    if symbol not in SYMBOL_FEATURES:
+        raise KeyError(f"no feature map for symbol {symbol!r}; known: {sorted(SYMBOL_FEATURES)}")
+    torch.manual_seed(seed)
+    fmap = feature_map(SYMBOL_FEATURES[symbol])
+    bank = situations(sample_scenes(symbol, pool, seed=seed))
+    X_test = y_test = None
+    if test is not None:
+        tests = situations(sample_scenes(symbol, test, seed=seed + TEST_SEED_OFFSET))
+        oracle = OracleTeacher(symbol)
+        X_test = fmap(tests)
+        y_test = torch.tensor([oracle.label(s) for s in tests], dtype=X_test.dtype)
+    sym = Symbol(symbol, fmap.arity, fmap, symbol_classifier(symbol))
+    ref = None
+    if strategy == "global":
+        g = torch.Generator().manual_seed(seed)
+        idx = torch.randperm(len(bank), generator=g)[:reference].tolist()
+        ref = [bank[i] for i in idx]
+    return LearningSetup(sym, bank, ref, X_test, y_test)

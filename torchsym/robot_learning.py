@@ -10,6 +10,14 @@ Each query of :class:`RobotLearner`: sample fresh candidate re-arrangements of t
 are on the table (the symbol's sampler with ``objects=``), score them with the strategy, let the
 robot build the best one (:func:`kinematics.execution.build`), ask the teacher about the built
 scene, add the sensed features, refit. The built scene is where the next query starts.
+
+For a teacher who answers in their own time (a person, :mod:`torchsym.teaching`),
+:meth:`~RobotLearner.propose` chooses and builds the next situation (a :class:`PendingBuild`)
+and :meth:`~RobotLearner.tell` (or :meth:`~RobotLearner.skip`) takes the answer: ``step()`` is
+exactly ``propose``, ``teacher.label(built)``, ``tell``. A build can be replayed without the
+robot (``propose(replay=...)``, for resuming a session): the candidates are drawn and scored
+again, and the built and sensed scenes and the random generator's state after the build are
+taken from the record.
 """
 
 from __future__ import annotations
@@ -32,11 +40,70 @@ from torchsym.learning import STRATEGIES, make_acquisition
 from torchsym.symbols import Symbol
 from torchsym.teachers import Teacher
 
-__all__ = ["BuiltQuery", "RobotLearner"]
+__all__ = [
+    "REFERENCE_SEED_OFFSET",
+    "BuiltQuery",
+    "PendingBuild",
+    "RobotLearner",
+    "robot_references",
+]
 
 logger = logging.getLogger(__name__)
 
 Builder = Callable[..., Any]
+
+REFERENCE_SEED_OFFSET = 7_000_001
+"""Default references are sampled with ``seed + REFERENCE_SEED_OFFSET``."""
+
+
+def robot_references(symbol: str, n: int = 100, seed: int = 0) -> list[Situation]:
+    """The default reference situations of a :class:`RobotLearner` (``"global"``).
+
+    Args:
+        symbol: The symbol's name.
+        n: How many.
+        seed: The learner's seed (sampled with ``seed + REFERENCE_SEED_OFFSET``).
+
+    Returns:
+        ``n`` situations from the symbol's sampler.
+    """
+    return situations(sample_scenes(symbol, n, seed=seed + REFERENCE_SEED_OFFSET))
+
+
+@dataclasses.dataclass(frozen=True)
+class PendingBuild:
+    """A situation the robot chose and built, not answered yet (:meth:`RobotLearner.propose`).
+
+    Attributes:
+        number: 0-based number of the build (it seeds the candidate draw).
+        index: Index of the chosen re-arrangement among the build's fresh candidates.
+        planned: The situation the criterion chose (simulated).
+        built: What the robot built; the teacher is asked about it.
+        sensed: What the robot perceived of it.
+        features: The features of ``sensed`` (learned from), ``d``.
+        score: The acquisition value of ``planned``.
+        belief: The model's probability for ``sensed`` before the answer.
+        feature_error: Euclidean distance between the planned and the sensed features.
+        operations: Pick-and-place operations the build took.
+        failed_operations: Operations that failed (planning or grasp).
+        seconds: Time of the build (planning and simulated execution).
+        rng_state: The noise generator's state after the build
+            (``numpy.random.Generator.bit_generator.state``), to replay it.
+    """
+
+    number: int
+    index: int
+    planned: Situation
+    built: Situation
+    sensed: Situation
+    features: Tensor
+    score: float
+    belief: float
+    feature_error: float
+    operations: int
+    failed_operations: int
+    seconds: float
+    rng_state: dict[str, Any]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,8 +147,8 @@ class RobotLearner:
             the symbol holds; default: the first such scene from the symbol's sampler.
         robot: The robot (default ``kinematics.Robot.default()``).
         candidates: Fresh candidate re-arrangements per query.
-        reference: Reference situations for ``"global"`` (default: 100 from the sampler;
-            not used by the other strategies).
+        reference: Reference situations for ``"global"`` (default: :func:`robot_references`,
+            100 from the sampler; not used by the other strategies).
         noise: The execution and perception noise (default ``kinematics.execution``'s).
         seed: Seed of the candidate draws, the references and the noise.
         builder: ``build(robot, scene, target_scene, noise=, rng=) -> BuildResult``
@@ -133,10 +200,12 @@ class RobotLearner:
         self.X_ref: Tensor | None = None
         if strategy == "global":
             if reference is None:
-                reference = situations(sample_scenes(symbol.name, 100, seed=seed + 7_000_001))
+                reference = robot_references(symbol.name, 100, seed)
             self.X_ref = symbol.features(list(reference))
         self.scene = start
         self.history: list[BuiltQuery] = []
+        self.builds = 0  # propose() calls so far (each seeds its candidate draw)
+        self._pending: PendingBuild | None = None
         self._X: list[Tensor] = [symbol.features([first])[0]]
         self._y: list[float] = [1.0]
         self.symbol.classifier.fit(self.X, self.y)
@@ -157,13 +226,56 @@ class RobotLearner:
         """Labels so far, ``n``."""
         return torch.tensor(self._y, dtype=self.X.dtype)
 
+    @property
+    def model(self) -> Any:
+        """The current classifier (the symbol's)."""
+        return self.symbol.classifier
+
     def acquisition(self) -> AcquisitionFunction:
         """The acquisition function of the strategy on the current model."""
         return make_acquisition(self.strategy, self.symbol.classifier, self.X_ref, self.generator)
 
-    def step(self) -> BuiltQuery:
-        """Choose a re-arrangement, build it, ask about what was built, refit."""
-        q = len(self.history)
+    def add(self, situation: Situation, label: bool) -> None:
+        """Add a labelled situation the robot did not build (e.g. shown from a bank) and refit.
+
+        Its features are learned as they are (no sensing noise); the table does not change.
+        """
+        self._X.append(self.symbol.features([situation])[0])
+        self._y.append(1.0 if label else 0.0)
+        self.symbol.classifier.fit(self.X, self.y)
+
+    @property
+    def pending(self) -> PendingBuild | None:
+        """The build proposed and not answered yet, if any."""
+        return self._pending
+
+    def propose(self, replay: PendingBuild | None = None) -> PendingBuild:
+        """Choose a re-arrangement of the objects on the table and build it; nothing is learned.
+
+        Fresh candidates are drawn (seeded by :attr:`builds`), scored by the strategy, and the
+        robot builds the best. Answer with :meth:`tell` or :meth:`skip` before the next
+        ``propose``.
+
+        Args:
+            replay: Replay a build made before (by this learner's twin, e.g. before a session
+                was interrupted) instead of calling the robot: the candidates are drawn and
+                scored again and must choose ``replay.planned``; then the built and sensed
+                scenes, the build's figures and the noise generator's state after the build
+                are taken from ``replay``. The planner's own randomness is seeded per call, so
+                nothing else of the learner depends on the skipped build.
+
+        Returns:
+            The build (its ``built`` situation is the one to ask about).
+
+        Raises:
+            RuntimeError: If a proposed build has not been answered yet.
+            ValueError: If ``replay`` is not the re-arrangement this learner chooses.
+        """
+        if self._pending is not None:
+            raise RuntimeError(
+                "RobotLearner.propose(): the last build has not been answered (tell or skip)"
+            )
+        q = self.builds
         cands = list(
             sample_scenes(
                 self.symbol.name,
@@ -177,45 +289,124 @@ class RobotLearner:
         scores = self.acquisition()(X)
         best = int(torch.argmax(scores))
         planned = pool[best]
-        t = time.perf_counter()
-        result = self.builder(self.robot, self.scene, planned.scene, noise=self.noise, rng=self.rng)
-        seconds = time.perf_counter() - t
-        built = Situation(_with_query(result.built, planned.scene), planned.args)
-        sensed = Situation(_with_query(result.sensed, planned.scene), planned.args)
+        if replay is None:
+            t = time.perf_counter()
+            result = self.builder(
+                self.robot, self.scene, planned.scene, noise=self.noise, rng=self.rng
+            )
+            seconds = time.perf_counter() - t
+            built = Situation(_with_query(result.built, planned.scene), planned.args)
+            sensed = Situation(_with_query(result.sensed, planned.scene), planned.args)
+            operations, failed = len(result.operations), int(result.failed_operations)
+        else:
+            if (
+                best != replay.index
+                or planned.args != replay.planned.args
+                or planned.scene.to_dict() != replay.planned.scene.to_dict()
+            ):
+                raise ValueError(
+                    f"RobotLearner.propose(): build {q + 1} chooses candidate {best} "
+                    f"{self.symbol.name}{planned.args}, but the replayed build chose "
+                    f"{replay.index} {self.symbol.name}{replay.planned.args} (another seed, "
+                    "table or version)"
+                )
+            self.rng.bit_generator.state = replay.rng_state
+            built, sensed, seconds = replay.built, replay.sensed, replay.seconds
+            operations, failed = replay.operations, replay.failed_operations
         x = self.symbol.features([sensed])[0]
         belief = float(self.symbol.classifier.predict_proba(x[None])[0])
-        label = bool(self.teacher.label(built))
-        self._X.append(x)
-        self._y.append(1.0 if label else 0.0)
-        self.symbol.classifier.fit(self.X, self.y)
-        self.scene = built.scene
-        rec = BuiltQuery(
+        self.builds += 1
+        self._pending = PendingBuild(
+            q,
+            best,
             planned,
             built,
             sensed,
-            label,
+            x,
             float(scores[best]),
             belief,
             float(torch.linalg.vector_norm(X[best] - x)),
-            len(result.operations),
-            int(result.failed_operations),
+            operations,
+            failed,
             seconds,
+            _copy_state(self.rng.bit_generator.state),
+        )
+        return self._pending
+
+    def _take(self, pending: PendingBuild) -> None:
+        if pending is not self._pending:
+            raise ValueError("RobotLearner: this build is not the one proposed last")
+        self._pending = None
+        self.scene = pending.built.scene  # the robot really moved the objects
+
+    def tell(self, pending: PendingBuild, label: bool) -> BuiltQuery:
+        """Add the answer about a proposed build: its sensed features with ``label``; refit.
+
+        The built scene becomes the table (where the next build starts).
+
+        Args:
+            pending: The build of the last :meth:`propose`.
+            label: The teacher's answer about ``pending.built``.
+
+        Raises:
+            ValueError: If ``pending`` is not the build proposed last (or was answered).
+        """
+        self._take(pending)
+        label = bool(label)
+        self._X.append(pending.features)
+        self._y.append(1.0 if label else 0.0)
+        self.symbol.classifier.fit(self.X, self.y)
+        rec = BuiltQuery(
+            pending.planned,
+            pending.built,
+            pending.sensed,
+            label,
+            pending.score,
+            pending.belief,
+            pending.feature_error,
+            pending.operations,
+            pending.failed_operations,
+            pending.seconds,
         )
         self.history.append(rec)
         logger.info(
             "query %d: %s%s built with %d operations (%d failed) -> %s",
-            q + 1,
+            len(self.history),
             self.symbol.name,
-            planned.args,
+            pending.planned.args,
             rec.operations,
             rec.failed_operations,
             label,
         )
         return rec
 
+    def skip(self, pending: PendingBuild) -> None:
+        """The teacher passed on a proposed build: nothing is learned from it.
+
+        The table is still what was built (the robot really moved the objects), so the next
+        build starts from ``pending.built``; its candidates are a fresh draw.
+
+        Raises:
+            ValueError: If ``pending`` is not the build proposed last (or was answered).
+        """
+        self._take(pending)
+
+    def step(self) -> BuiltQuery:
+        """Choose a re-arrangement, build it, ask about what was built, refit.
+
+        Exactly :meth:`propose`, ``teacher.label(built)``, :meth:`tell`.
+        """
+        p = self.propose()
+        return self.tell(p, bool(self.teacher.label(p.built)))
+
     def run(self, queries: int) -> list[BuiltQuery]:
         """Build and ask ``queries`` questions; returns their records."""
         return [self.step() for _ in range(queries)]
+
+
+def _copy_state(state: dict[str, Any]) -> dict[str, Any]:
+    """A deep copy of a bit generator's state (nested dicts of numbers)."""
+    return {k: _copy_state(v) if isinstance(v, dict) else v for k, v in state.items()}
 
 
 def _with_query(scene: Scene, like: Scene) -> Scene:

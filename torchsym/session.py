@@ -19,6 +19,17 @@ acquisition value: for the ``global`` strategy, the expected reduction of the in
 entropy) are ``null`` in the initial phase. Times are Unix seconds. The scene is the form of
 :meth:`scenegen.scene.Scene.to_dict`, so any scene tool reads it.
 
+In a robot session (``"robot": true``) the robot built each queried situation: ``situation``
+is the *built* scene (what the teacher labelled), ``features`` the features of what the robot
+*sensed* (what the learner learned from), ``index`` the chosen re-arrangement among the
+question's fresh candidates, and a ``build`` object adds the rest (:class:`BuildRecord`)::
+
+    "build": {"planned": {scene JSON}, "sensed": {scene JSON}, "operations": 4,
+              "failed_operations": 1, "seconds": 6.2, "feature_error": 0.08,
+              "rng_state": {numpy's bit generator state after the build}}
+
+``build`` is absent (or ``null``) where the robot did not build the situation.
+
 :class:`SessionWriter` appends each record with ``write``, ``flush`` and ``os.fsync`` before
 returning: a killed process loses at most the question on screen. :func:`read_session`
 reports a corrupt last line (a crash in the middle of a write) with its file and line number
@@ -42,6 +53,7 @@ __all__ = [
     "ANSWERS",
     "SESSION_FORMAT",
     "AnswerRecord",
+    "BuildRecord",
     "SessionError",
     "SessionFile",
     "SessionHeader",
@@ -145,22 +157,76 @@ class SessionHeader:
 
 
 @dataclasses.dataclass(frozen=True)
+class BuildRecord:
+    """How the robot built a question's situation (robot sessions).
+
+    Attributes:
+        planned: The situation the criterion chose, in
+            :meth:`scenegen.scene.Scene.to_dict` form.
+        sensed: What the robot perceived of the built scene (same form); the record's
+            ``features`` are its features.
+        operations: Pick-and-place operations the build took.
+        failed_operations: Operations that failed (planning or grasp).
+        seconds: Time of the build (planning and simulated execution).
+        feature_error: Distance between the planned and the sensed features.
+        rng_state: The noise generator's state after the build
+            (``numpy.random.Generator.bit_generator.state``): resuming replays the build from
+            the record without the robot.
+    """
+
+    planned: dict[str, Any]
+    sensed: dict[str, Any]
+    operations: int
+    failed_operations: int
+    seconds: float
+    feature_error: float
+    rng_state: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "build") -> BuildRecord:
+        """Parse a record's ``build`` object.
+
+        Raises:
+            SessionError: For a missing or mistyped field, naming it.
+        """
+        if not isinstance(d, Mapping):
+            raise SessionError(f"{where}: must be a JSON object, got {type(d).__name__}")
+        return cls(
+            planned=_typed(d, "planned", dict, where),
+            sensed=_typed(d, "sensed", dict, where),
+            operations=_typed(d, "operations", int, where),
+            failed_operations=_typed(d, "failed_operations", int, where),
+            seconds=float(_typed(d, "seconds", (int, float), where)),
+            feature_error=float(_typed(d, "feature_error", (int, float), where)),
+            rng_state=_typed(d, "rng_state", dict, where),
+        )
+
+
+@dataclasses.dataclass(frozen=True)
 class AnswerRecord:
     """One answer of a session file.
 
     Attributes:
         question: 1-based number of the question in the session.
         phase: ``"initial"`` (looking for a first positive) or ``"query"``.
-        index: Index of the situation in the bank.
-        situation: The scene, in :meth:`scenegen.scene.Scene.to_dict` form.
+        index: Index of the situation in the bank (a robot build: of the chosen
+            re-arrangement among the question's candidates).
+        situation: The scene, in :meth:`scenegen.scene.Scene.to_dict` form (a robot build:
+            the built scene).
         args: The argument object names.
-        features: The situation's (standardised) features, ``d`` floats.
+        features: The situation's (standardised) features, ``d`` floats (a robot build: of
+            the sensed scene).
         answer: ``"yes"``, ``"no"`` or ``"skip"``.
         asked: When the question was shown (Unix seconds).
         answered: When the answer came (Unix seconds).
         belief: The model's probability before the answer, ``None`` in the initial phase.
         gain: The acquisition value (expected information gain), ``None`` in the initial
             phase.
+        build: How the robot built the situation, ``None`` where it did not.
     """
 
     question: int
@@ -174,6 +240,7 @@ class AnswerRecord:
     answered: float
     belief: float | None = None
     gain: float | None = None
+    build: BuildRecord | None = None
 
     def __post_init__(self) -> None:
         if self.answer not in ANSWERS:
@@ -189,6 +256,8 @@ class AnswerRecord:
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (non-finite beliefs and gains become ``null``)."""
         d = dataclasses.asdict(self)
+        if self.build is None:
+            del d["build"]  # the lines of a session without the robot stay as they were
         d["args"] = list(self.args)
         d["features"] = list(self.features)
         for k in ("belief", "gain"):
@@ -229,6 +298,9 @@ class AnswerRecord:
             answered=float(_typed(d, "answered", (int, float), where)),
             belief=_optional_float(d, "belief", where),
             gain=_optional_float(d, "gain", where),
+            build=None
+            if d.get("build") is None
+            else BuildRecord.from_dict(d["build"], f"{where}, build"),
         )
 
 
@@ -260,6 +332,7 @@ class SessionFile:
         records: The answers, in order.
         valid_bytes: Length of the part of the file that parsed (appending starts here).
         corrupt_line: 1-based number of a corrupt last line that was skipped, or ``None``.
+        lines: The 1-based line number of each record.
     """
 
     path: Path
@@ -267,6 +340,7 @@ class SessionFile:
     records: tuple[AnswerRecord, ...]
     valid_bytes: int
     corrupt_line: int | None = None
+    lines: tuple[int, ...] = ()
 
 
 def read_session(
@@ -318,6 +392,7 @@ def read_session(
     if symbol is not None:
         header.check(symbol, header.features if features is None else features, path)
     records: list[AnswerRecord] = []
+    numbers: list[int] = []
     valid = offsets[first_no]
     corrupt: int | None = None
     for no, raw in entries[1:]:
@@ -335,8 +410,9 @@ def read_session(
             logger.warning("corrupt last line skipped (an interrupted write?): %s", e)
             break
         records.append(rec)
+        numbers.append(no)
         valid = offsets[no]
-    return SessionFile(path, header, tuple(records), min(valid, len(data)), corrupt)
+    return SessionFile(path, header, tuple(records), min(valid, len(data)), corrupt, tuple(numbers))
 
 
 def _json(raw: bytes, name: str, no: int) -> Any:

@@ -25,6 +25,17 @@ initial situation where the symbol holds, and scores a test set after every answ
 classification rate of Fig. 3). Without demo mode nothing asks the oracle: the session first
 shows situations in a seeded random order until the teacher says yes to one (the ``initial``
 phase; its no's and skips are kept too), then the learner asks.
+
+With the robot (``robot=True``, :class:`~torchsym.robot_learning.RobotLearner`), each question is
+a scene the robot *built*: it samples re-arrangements of the objects on the table, scores them,
+builds the best (planning and noisy execution, :func:`kinematics.execution.build`), and asks
+about what was built; the learner adds the *sensed* features with the answer. A skipped build
+still leaves the table as built. The record of a build keeps the planned, built and sensed
+scenes, the build's figures and the noise generator's state after it, so resuming replays a
+robot session without the robot: the candidates are drawn and scored again (which checks the
+model, fit for fit), the recorded build is taken instead of planning, and the replayed sensed
+features are checked against the recorded ones. The planner's own randomness is seeded per
+call, so nothing else depends on the skipped build, and the result is exact.
 """
 
 from __future__ import annotations
@@ -41,24 +52,25 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torch import Tensor
 
 from scenegen.scene import Scene
-from torchsym.data import SYMBOL_FEATURES, TEST_SEED_OFFSET
+from torchsym.data import SYMBOL_FEATURES, LearningSetup, learning_setup
 from torchsym.features import Situation
 from torchsym.learning import STRATEGIES, ActiveLearner, Proposal, classification_rate
+from torchsym.robot_learning import PendingBuild, RobotLearner, robot_references
 from torchsym.session import (
     ANSWERS,
     AnswerRecord,
+    BuildRecord,
     SessionError,
     SessionFile,
     SessionHeader,
     SessionWriter,
     read_session,
 )
-from torchsym.symbols import Symbol
 
 __all__ = [
+    "ROBOT_CANDIDATES",
     "VIEWS",
     "AnswerOutcome",
     "Question",
@@ -85,6 +97,10 @@ GAIN_MEANING = {
     "random": "a random score (the baseline strategy)",
 }
 """What a question's ``gain`` is, per strategy."""
+
+ROBOT_CANDIDATES = 30
+"""At most this many re-arrangements are scored per robot question (as ``torchsym learn
+--robot`` does)."""
 
 
 class StaleQuestionError(ValueError):
@@ -113,7 +129,9 @@ class TeachingConfig:
         reference: Reference situations for ``"global"``.
         test: Test situations for the classification rate (demo mode).
         demo: Use the oracle for the initial example and the test rate.
-        robot: The robot builds the situations (not supported by teaching sessions yet).
+        robot: The robot builds each queried situation (at most :data:`ROBOT_CANDIDATES`
+            candidate re-arrangements of the objects on the table per question); the teacher
+            labels the built scene.
     """
 
     symbol: str
@@ -141,11 +159,6 @@ class TeachingConfig:
             raise ValueError(
                 f"symbol {self.symbol!r} has no oracle, and demo mode needs one (for the "
                 "initial example and the test rate); pass --no-demo to teach it from scratch"
-            )
-        if self.robot:
-            raise ValueError(
-                "--robot is not supported by teaching sessions yet (the robot learner has no "
-                "propose/tell split); teach with the simulator's situations"
             )
 
     @property
@@ -217,27 +230,18 @@ def open_session(
     return TeachingConfig.from_header(found.header, config.queries), found
 
 
-@dataclasses.dataclass
-class TeachingSetup:
-    """The bank, the symbol and (in demo mode) the test set of a session.
-
-    Attributes:
-        symbol: The symbol, with an unfitted classifier.
-        pool: The bank of situations, ``N``.
-        reference: Reference situations (``"global"``), or ``None``.
-        X_test: Test features, ``T x d`` (demo mode), or ``None``.
-        y_test: Oracle labels of the test set, ``T`` (demo mode), or ``None``.
-    """
-
-    symbol: Symbol
-    pool: list[Situation]
-    reference: list[Situation] | None
-    X_test: Tensor | None
-    y_test: Tensor | None
+TeachingSetup = LearningSetup
+"""The bank, the symbol, the references and (in demo mode) the test set of a session
+(:class:`~torchsym.data.LearningSetup`)."""
 
 
-def prepare(config: TeachingConfig) -> TeachingSetup:
+def prepare(config: TeachingConfig) -> LearningSetup:
     """Sample the bank (and the test set) as ``torchsym learn`` does, for the same seed.
+
+    The setup is :func:`~torchsym.data.learning_setup`'s (the test set only in demo mode). With
+    the robot, the references (``"global"``) are those ``torchsym learn --robot`` uses
+    (:func:`~torchsym.robot_learning.robot_references`), and the bank only serves the initial
+    phase without demo mode.
 
     Args:
         config: The settings.
@@ -245,29 +249,13 @@ def prepare(config: TeachingConfig) -> TeachingSetup:
     Returns:
         The setup.
     """
-    from scenegen.samplers import sample_scenes
-    from torchsym.calibration import symbol_classifier
-    from torchsym.features import feature_map, situations
-    from torchsym.teachers import OracleTeacher
-
-    torch.manual_seed(config.seed)
-    fmap = feature_map(config.features)
-    pool = situations(sample_scenes(config.symbol, config.pool, seed=config.seed))
-    X_test = y_test = None
-    if config.demo:
-        test = situations(
-            sample_scenes(config.symbol, config.test, seed=config.seed + TEST_SEED_OFFSET)
-        )
-        oracle = OracleTeacher(config.symbol)
-        X_test = fmap(test)
-        y_test = torch.tensor([oracle.label(s) for s in test], dtype=X_test.dtype)
-    symbol = Symbol(config.symbol, fmap.arity, fmap, symbol_classifier(config.symbol))
-    ref = None
-    if config.strategy == "global":
-        g = torch.Generator().manual_seed(config.seed)
-        idx = torch.randperm(len(pool), generator=g)[: config.reference].tolist()
-        ref = [pool[i] for i in idx]
-    return TeachingSetup(symbol, pool, ref, X_test, y_test)
+    c = config
+    setup = learning_setup(
+        c.symbol, c.pool, c.test if c.demo else None, c.strategy, c.reference, c.seed
+    )
+    if c.robot and setup.reference is not None:
+        setup.reference = robot_references(c.symbol, c.reference, c.seed)
+    return setup
 
 
 # ------------------------------------------------------------------------------ questions
@@ -322,6 +310,8 @@ class Question:
         gain: The acquisition value, how much the learner expects to learn (``None`` in the
             initial phase).
         asked: When it was first shown (Unix seconds).
+        build: How the robot built ``situation`` (robot sessions; ``index`` is then the
+            chosen re-arrangement among the question's candidates), else ``None``.
     """
 
     id: str
@@ -333,6 +323,7 @@ class Question:
     belief: float | None
     gain: float | None
     asked: float
+    build: PendingBuild | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -344,6 +335,18 @@ class Question:
     def text(self) -> str:
         """The question in words: ``"Is on(ball 1, box 1) true here?"``."""
         return f"Is {self.symbol}({', '.join(self.names)}) true here?"
+
+    @property
+    def build_text(self) -> str | None:
+        """How the robot built the situation, in words (``None`` if it did not)."""
+        b = self.build
+        if b is None:
+            return None
+        return (
+            f"the robot built this in {b.operations} operations ({b.failed_operations} "
+            f"failed, {b.seconds:.1f} s); what it sensed is {b.feature_error:.3f} (feature "
+            "distance) from what it planned"
+        )
 
 
 def describe_situation(situation: Situation) -> list[str]:
@@ -425,6 +428,19 @@ class _HumanTeacher:
         raise RuntimeError("a teaching session's answers come through TeachingSession.answer()")
 
 
+class _SaidYes(_HumanTeacher):
+    """The person's yes to the robot's start situation (asked once, by the constructor)."""
+
+    def __init__(self) -> None:
+        self.asked = False
+
+    def label(self, situation: Situation) -> bool:
+        if self.asked:
+            return super().label(situation)
+        self.asked = True
+        return True
+
+
 # ------------------------------------------------------------------------------ the session
 class TeachingSession:
     """A learner, a person answering its questions, and the session file that keeps them.
@@ -439,6 +455,10 @@ class TeachingSession:
         pictures: Folder for the question pictures (default: next to the session file,
             ``NAME.pictures``).
         clock: Time source (Unix seconds), for tests.
+        robot: The robot of a robot session (default ``kinematics.Robot.default()``).
+        builder: Builds a robot question: ``build(robot, scene, target_scene, noise=,
+            rng=) -> BuildResult`` (default :func:`kinematics.execution.build`; tests pass a
+            fake). Not called when resuming: recorded builds are replayed.
 
     Raises:
         SessionError: When resuming a file that does not replay (another seed, bank or
@@ -455,8 +475,11 @@ class TeachingSession:
         symbol_path: str | os.PathLike[str] | None = None,
         pictures: str | os.PathLike[str] | None = None,
         clock: Callable[[], float] = time.time,
+        robot: Any = None,
+        builder: Callable[..., Any] | None = None,
     ) -> None:
         self.setup, self.config, self.path = setup, config, Path(path)
+        self.robot, self.builder = robot, builder
         self.symbol = setup.symbol
         self.symbol_path = None if symbol_path is None else Path(symbol_path)
         self.pictures_dir = (
@@ -471,7 +494,7 @@ class TeachingSession:
         self.records: list[AnswerRecord] = []
         self.rates: list[tuple[int, float]] = []  # (labels given, test rate)
         self.finished_reason: str | None = None
-        self.learner: ActiveLearner | None = None
+        self.learner: ActiveLearner | RobotLearner | None = None
         self._order: list[int] = []
         self._order_pos = 0
         self._initial_no: list[int] = []
@@ -485,8 +508,10 @@ class TeachingSession:
             g = torch.Generator().manual_seed(config.seed)
             self._order = torch.randperm(len(setup.pool), generator=g).tolist()
         self._current: Question | None = None
-        for rec in previous.records if previous is not None else ():
-            self._replay(rec)
+        if previous is not None:
+            lines = previous.lines or tuple(r.question + 1 for r in previous.records)
+            for rec, line in zip(previous.records, lines, strict=True):
+                self._replay(rec, line)
         if previous is not None:
             self._writer = SessionWriter(self.path, resume=previous)
         else:
@@ -495,9 +520,22 @@ class TeachingSession:
         self._save_symbol()
 
     # ----------------------------------------------------------------- learner plumbing
-    def _learner(self, teacher: Any, initial: int | None) -> ActiveLearner:
+    def _learner(self, teacher: Any, initial: int | None) -> ActiveLearner | RobotLearner:
         s = self.setup
         c = self.config
+        if c.robot:
+            start = None if initial is None else s.pool[initial].scene
+            return RobotLearner(
+                s.symbol,
+                c.strategy,
+                teacher,
+                start,
+                self.robot,
+                min(c.candidates, ROBOT_CANDIDATES),
+                s.reference,
+                seed=c.seed,
+                builder=self.builder,
+            )
         return ActiveLearner(
             s.symbol, c.strategy, s.pool, teacher, s.reference, c.candidates, initial, c.seed
         )
@@ -506,7 +544,7 @@ class TeachingSession:
         if self.learner is None or self.setup.X_test is None or self.setup.y_test is None:
             return
         rate = float(classification_rate(self.learner.model, self.setup.X_test, self.setup.y_test))
-        self.rates.append((len(self.learner.history), rate))
+        self.rates.append((len(self.learner.y), rate))
 
     @property
     def labels_given(self) -> int:
@@ -518,8 +556,13 @@ class TeachingSession:
         """Whether no more questions will be asked."""
         return self.finished_reason is not None
 
-    def _propose(self) -> Question | None:
-        """The next question (drawing candidates: call once per question)."""
+    def _propose(self, replay: PendingBuild | None = None) -> Question | None:
+        """The next question (drawing candidates, and building: call once per question).
+
+        Args:
+            replay: A recorded robot build to replay instead of building
+                (:meth:`RobotLearner.propose`).
+        """
         number = len(self.records) + 1
         if self.labels_given >= self.config.queries:
             self.finished_reason = f"all {self.config.queries} questions answered"
@@ -530,6 +573,9 @@ class TeachingSession:
                 return self._question(number, "initial", index, None, None)
             self.finished_reason = "no situation of the bank was said to be a yes"
             return None
+        if isinstance(self.learner, RobotLearner):
+            b = self.learner.propose(replay)
+            return self._question(number, "query", b.index, b.belief, b.score, b)
         try:
             p: Proposal = self.learner.propose()
         except RuntimeError:
@@ -538,18 +584,25 @@ class TeachingSession:
         return self._question(number, "query", p.index, p.belief, p.score)
 
     def _question(
-        self, number: int, phase: str, index: int, belief: float | None, gain: float | None
+        self,
+        number: int,
+        phase: str,
+        index: int,
+        belief: float | None,
+        gain: float | None,
+        build: PendingBuild | None = None,
     ) -> Question:
         return Question(
             f"q{number}-{index}",
             number,
             phase,
             index,
-            self.setup.pool[index],
+            self.setup.pool[index] if build is None else build.built,
             self.config.symbol,
             belief,
             gain,
             self.clock(),
+            build,
         )
 
     def _apply(self, q: Question, answer: str) -> None:
@@ -560,15 +613,32 @@ class TeachingSession:
                 self._initial_no.append(q.index)
             elif answer == "skip":
                 self._initial_skip.append(q.index)
-            else:
-                self.learner = self._learner(_HumanTeacher(), q.index)
-                for i in self._initial_skip:
-                    self.learner.skip(i)
+            elif self.config.robot:  # the yes is the scene on the table; no bank to skip from
+                learner = self._learner(_SaidYes(), q.index)
+                assert isinstance(learner, RobotLearner)
                 for i in self._initial_no:
-                    self.learner.tell(i, False)
+                    learner.add(self.setup.pool[i], False)
+                self.learner = learner
+                self._rate()
+            else:
+                active = self._learner(_HumanTeacher(), q.index)
+                assert isinstance(active, ActiveLearner)
+                for i in self._initial_skip:
+                    active.skip(i)
+                for i in self._initial_no:
+                    active.tell(i, False)
+                self.learner = active
                 self._rate()
             return
         assert self.learner is not None
+        if isinstance(self.learner, RobotLearner):
+            assert q.build is not None
+            if answer == "skip":
+                self.learner.skip(q.build)  # the table is what was built all the same
+            else:
+                self.learner.tell(q.build, answer == "yes")
+                self._rate()
+            return
         if answer == "skip":
             self.learner.skip(q.index)
             return
@@ -576,23 +646,78 @@ class TeachingSession:
         self._rate()
 
     def _record(self, q: Question, answer: str, answered: float) -> AnswerRecord:
+        b = q.build
+        x = self.X_pool[q.index] if b is None else b.features
+        build = None
+        if b is not None:
+            build = BuildRecord(
+                b.planned.scene.to_dict(),
+                b.sensed.scene.to_dict(),
+                b.operations,
+                b.failed_operations,
+                b.seconds,
+                b.feature_error,
+                b.rng_state,
+            )
         return AnswerRecord(
             q.number,
             q.phase,
             q.index,
             q.situation.scene.to_dict(),
             tuple(q.situation.args),
-            tuple(float(v) for v in self.X_pool[q.index].tolist()),
+            tuple(float(v) for v in x.tolist()),
             answer,
             q.asked,
             answered,
             q.belief,
             q.gain,
+            build,
         )
 
-    def _replay(self, rec: AnswerRecord) -> None:
-        q = self._propose()
-        where = f"{self.path}, question {rec.question}"
+    def _recorded_build(self, rec: AnswerRecord, where: str) -> PendingBuild:
+        """The robot build of a record, to replay."""
+        from scenegen.scene import SceneFormatError
+
+        b = rec.build
+        if b is None:
+            raise SessionError(
+                f"{where}: a robot session's question has no 'build' (how the robot built it)"
+            )
+        try:
+            planned, built, sensed = (
+                Scene.from_dict(d) for d in (b.planned, rec.situation, b.sensed)
+            )
+        except SceneFormatError as e:
+            raise SessionError(f"{where}: a recorded scene does not parse: {e}") from None
+        args = tuple(rec.args)
+        return PendingBuild(
+            -1,
+            rec.index,
+            Situation(planned, args),
+            Situation(built, args),
+            Situation(sensed, args),
+            torch.tensor(rec.features, dtype=torch.float64),
+            _nan(rec.gain),
+            _nan(rec.belief),
+            b.feature_error,
+            b.operations,
+            b.failed_operations,
+            b.seconds,
+            b.rng_state,
+        )
+
+    def _replay(self, rec: AnswerRecord, line: int) -> None:
+        where = f"{self.path}, line {line}, question {rec.question}"
+        replay = None
+        if isinstance(self.learner, RobotLearner) and rec.phase == "query":
+            replay = self._recorded_build(rec, where)
+        try:
+            q = self._propose(replay)
+        except ValueError as e:  # the robot learner chose another re-arrangement
+            raise SessionError(
+                f"{where}: {e}; the file was made with another seed or version and cannot be "
+                "replayed"
+            ) from None
         if q is None:
             raise SessionError(
                 f"{where}: the session has more answers than this learner asks questions "
@@ -605,12 +730,12 @@ class TeachingSession:
                 "seed, bank or version and cannot be replayed"
             )
         x = torch.tensor(rec.features, dtype=self.X_pool.dtype)
-        if x.shape != self.X_pool[q.index].shape or not torch.allclose(
-            x, self.X_pool[q.index], rtol=1e-9, atol=1e-9
-        ):
+        want = self.X_pool[q.index] if q.build is None else q.build.features
+        if x.shape != want.shape or not torch.allclose(x, want, rtol=1e-9, atol=1e-9):
+            what = "the bank's" if q.build is None else "the replayed build's sensed features"
             raise SessionError(
-                f"{where}: the recorded features differ from the bank's for situation "
-                f"{rec.index}: the scenes were sampled differently (another version?)"
+                f"{where}: the recorded features differ from {what} for situation "
+                f"{rec.index}: the scenes were made differently (another version?)"
             )
         self._apply(q, rec.answer)
         self.records.append(rec)
@@ -669,7 +794,17 @@ class TeachingSession:
             self._apply(q, answer)
             if answer != "skip":
                 self._save_symbol()
-            self._advance()
+            self._current = None  # answered: never counted twice, whatever happens next
+            try:
+                self._advance()
+            except Exception as e:  # the robot's build: the answer is safe, resume retries
+                if not self.config.robot:
+                    raise
+                logger.exception("the robot could not build the next situation")
+                self.finished_reason = (
+                    f"the robot could not build the next situation ({type(e).__name__}: {e}); "
+                    "every answer is saved: resume with --resume to try again"
+                )
             logger.info("question %d (%s): %s", rec.question, q.text, answer)
             return AnswerOutcome(True, rec, self._current)
 
@@ -689,6 +824,7 @@ class TeachingSession:
                 "labels": self.labels_given,
                 "target": self.config.queries,
                 "test_rate": self.rates[-1][1] if self.rates else None,
+                "robot": self.config.robot,
                 "finished": self.finished_reason,
                 "session_file": os.fspath(self.path),
                 "symbol_file": None if self.symbol_path is None else os.fspath(self.symbol_path),

@@ -3,7 +3,8 @@
 Works over ssh with no display: each question is a text description of the scene (every
 object's readable name, position, size and tilt; the arguments marked ``*``), the path of a
 rendered picture from each of the two viewpoints (to open, or copy, if you like), what the
-robot believes and expects to learn, and a prompt ending in ``[y/n/s]``. End of input
+robot believes and expects to learn, in a robot session how the robot built the scene
+(operations, failed ones), and a prompt ending in ``[y/n/s]``. End of input
 (Ctrl-D) or Ctrl-C stops; every answer given is already in the session file.
 """
 
@@ -74,6 +75,8 @@ def ask(
             f"{q.gain:.4f} ({GAIN_MEANING[c.strategy]})",
             file=out,
         )
+    if q.build_text is not None:
+        print(f"  {q.build_text}", file=out)
     if session.rates:
         print(f"  test classification rate so far: {session.rates[-1][1]:.3f}", file=out)
     if pictures:
@@ -111,6 +114,8 @@ def run_terminal(
         The exit status, 0.
     """
     print(f"preparing the session (sampling {config.pool} situations)...", file=out, flush=True)
+    if config.robot:
+        print("the robot builds each question's situation (seconds each)...", file=out, flush=True)
     session = TeachingSession(prepare(config), config, path, previous, symbol_path)
     try:
         if previous is not None:

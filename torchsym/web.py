@@ -5,7 +5,8 @@ page (``torchsym/static/teach.html``, shipped with the package: no asset is load
 internet) and a small JSON API over a :class:`~torchsym.teaching.TeachingSession`:
 
 - ``GET /`` the page; ``GET /api/state`` the question on screen, what the learner believes
-  and why it asks, the test rate so far (demo mode), and at the end the summary;
+  and why it asks, how the robot built it (robot sessions), the test rate so far (demo
+  mode), and at the end the summary;
 - ``GET /api/picture/QUESTION_ID/VIEW`` a PNG of the question's situation from one of the two
   :data:`~torchsym.teaching.VIEWS` (rendered by :mod:`scenegen.render`);
 - ``POST /api/answer`` with ``{"question": ID, "answer": "yes" | "no" | "skip"}``: 200 with the
@@ -13,6 +14,8 @@ internet) and a small JSON API over a :class:`~torchsym.teaching.TeachingSession
 
 It binds 127.0.0.1 unless told otherwise. The port is bound before the (slower) session is
 built, so a port in use is reported at once; until the session is ready the page says so.
+In a robot session an answer returns once the robot has built the next situation (seconds of
+planning); the page says that it is building.
 """
 
 from __future__ import annotations
@@ -82,6 +85,15 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
             "args": list(q.situation.args),
             "belief": q.belief,
             "gain": q.gain,
+            "build": None
+            if q.build is None
+            else {
+                "operations": q.build.operations,
+                "failed_operations": q.build.failed_operations,
+                "seconds": q.build.seconds,
+                "feature_error": q.build.feature_error,
+                "text": q.build_text,
+            },
             "pictures": [
                 {"view": name, "url": f"/api/picture/{q.id}/{name}"} for name, _, _ in VIEWS
             ],
@@ -97,6 +109,7 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
         "strategy": c.strategy,
         "gain_meaning": GAIN_MEANING[c.strategy],
         "demo": c.demo,
+        "robot": c.robot,
         "queries": c.queries,
         "labels": session.labels_given,
         "asked": len(session.records),

@@ -122,3 +122,90 @@ def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
     assert (out / "fig3.png").stat().st_size > 1000
     with pytest.raises(ValueError, match="runs must be >= 1"):
         run_robot_experiment(tmp_path / "x", runs=0, robot=object(), builder=perfect)
+
+
+def noisy(robot, scene, target, noise=None, rng=None):
+    """A builder that uses the noise generator: built and sensed both jitter by a few mm."""
+
+    def jitter(s, scale):
+        objs = tuple(
+            dataclasses.replace(o, position=o.position + rng.normal(0.0, scale, 3))
+            for o in s.objects
+        )
+        return dataclasses.replace(s, objects=objs)
+
+    built = jitter(target, 0.003)
+    return SimpleNamespace(
+        built=built, sensed=jitter(built, 0.002), operations=[1, 2, 3], failed_operations=1
+    )
+
+
+def _learner(seed=5, builder=noisy):
+    return RobotLearner(
+        _symbol(),
+        "global",
+        OracleTeacher("close"),
+        robot=object(),
+        builder=builder,
+        candidates=10,
+        seed=seed,
+    )
+
+
+def test_step_is_propose_label_tell():
+    a, b = _learner(), _learner()
+    oracle = OracleTeacher("close")
+    stepped = a.run(3)
+    told = []
+    for _ in range(3):
+        p = b.propose()
+        assert b.pending is p and p.built.args == p.planned.args
+        told.append(b.tell(p, oracle.label(p.built)))
+    assert b.pending is None and b.scene is told[-1].built.scene
+    for r, s in zip(stepped, told, strict=True):
+        assert (r.label, r.operations, r.failed_operations) == (s.label, 3, 1)
+        assert r.built.scene.to_dict() == s.built.scene.to_dict()
+        assert r.sensed.scene.to_dict() == s.sensed.scene.to_dict()
+        torch.testing.assert_close(torch.tensor(s.belief), torch.tensor(r.belief))
+        torch.testing.assert_close(torch.tensor(s.score), torch.tensor(r.score))
+    torch.testing.assert_close(b.X, a.X, rtol=0, atol=0)
+    torch.testing.assert_close(b.model.predict_proba(a.X), a.model.predict_proba(a.X))
+
+
+def test_skip_keeps_the_built_table_and_answers_are_checked():
+    learner = _learner()
+    p = learner.propose()
+    with pytest.raises(RuntimeError, match="has not been answered"):
+        learner.propose()
+    learner.skip(p)
+    assert learner.scene is p.built.scene and learner.X.shape == (1, 18)
+    with pytest.raises(ValueError, match="not the one proposed last"):
+        learner.tell(p, True)
+    q = learner.propose()  # a fresh draw from the table as built
+    assert q.number == p.number + 1
+    learner.tell(q, False)
+    assert learner.y.tolist() == [1.0, 0.0] and len(learner.history) == 1
+
+
+def test_a_recorded_build_replays_without_the_robot():
+    a = _learner()
+    builds = []
+    for label in (True, False):
+        p = a.propose()
+        builds.append(p)
+        a.tell(p, label)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the robot must not build when replaying")
+
+    b = _learner(builder=refuse)
+    for p, label in zip(builds, (True, False), strict=True):
+        b.tell(b.propose(replay=p), label)
+    assert b.rng.bit_generator.state == a.rng.bit_generator.state
+    b.builder = noisy  # the next build continues the same noise stream
+    pa, pb = a.propose(), b.propose()
+    assert pa.built.scene.to_dict() == pb.built.scene.to_dict()
+    torch.testing.assert_close(pb.features, pa.features, rtol=0, atol=0)
+    c = _learner(seed=6, builder=refuse)
+    with pytest.raises(ValueError, match="but the replayed build chose"):
+        c.propose(replay=builds[0])

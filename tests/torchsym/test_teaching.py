@@ -1,7 +1,10 @@
 """The teaching session core: exact resume, answers counted once, stale answers refused."""
 
 import dataclasses
+import io
+import json
 import threading
+from types import SimpleNamespace
 
 import pytest
 import torch
@@ -21,6 +24,7 @@ from torchsym.teaching import (
     open_session,
     prepare,
 )
+from torchsym.web import session_state
 
 SMALL = {"pool": 150, "candidates": 30, "reference": 30, "test": 150}
 FAST = {"iterations": 30, "warm_iterations": 20}
@@ -234,6 +238,163 @@ def test_questions_in_words(demo_setup):
     assert q.text == f"Is on({a}, {b}) true here?"
 
 
-def test_the_robot_is_not_wired_yet():
-    with pytest.raises(ValueError, match="--robot is not supported"):
-        TeachingConfig("on", robot=True)
+# ------------------------------------------------------------------------------ the robot
+ROBOT = {"pool": 60, "candidates": 10, "reference": 30, "test": 150}
+
+
+class CountingBuilder:
+    """A fake robot: the built scene jitters the target by the noise generator, and so does
+    what it senses (no planner runs); counts its builds."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, robot, scene, target, noise=None, rng=None):
+        self.calls += 1
+
+        def jitter(sc, scale):
+            objs = tuple(
+                dataclasses.replace(o, position=o.position + rng.normal(0.0, scale, 3))
+                for o in sc.objects
+            )
+            return dataclasses.replace(sc, objects=objs)
+
+        built = jitter(target, 0.003)
+        return SimpleNamespace(
+            built=built, sensed=jitter(built, 0.002), operations=[1, 2], failed_operations=1
+        )
+
+
+@pytest.fixture(scope="module")
+def robot_setup():
+    config = TeachingConfig("close", queries=3, robot=True, **ROBOT)
+    return config, prepare(config)
+
+
+def _robot(setup, config, path, resume=False, builder=None):
+    config, prev = open_session(path, config, resume=resume)
+    return TeachingSession(
+        _fresh(setup), config, path, prev, robot=object(), builder=builder or CountingBuilder()
+    )
+
+
+def test_a_robot_session_asks_about_built_scenes_and_resumes_exactly(robot_setup, tmp_path):
+    from torchsym.terminal import ask
+
+    config, setup = robot_setup
+    answers = ["yes", "skip", "no", "yes"]  # 3 labels and a skip
+    whole = _robot(setup, config, tmp_path / "whole.jsonl")
+    q = whole.current_question()
+    assert q.build is not None and q.situation is q.build.built and q.phase == "query"
+    out = io.StringIO()
+    assert ask(whole, q, read=lambda _: "y", out=out, pictures=False) == "yes"
+    assert "the robot built this in 2 operations (1 failed" in out.getvalue()
+    state = session_state(whole)
+    assert state["robot"] and state["question"]["build"]["operations"] == 2
+    whole_qs = []
+    for a in answers:
+        q = whole.current_question()
+        whole_qs.append(q)
+        whole.answer(q.id, a)
+    assert whole.finished and whole.labels_given == 3 and len(whole.rates) == 4
+    recs = read_session(tmp_path / "whole.jsonl", "close", "binary").records
+    assert [r.answer for r in recs] == answers
+    for r, q in zip(recs, whole_qs, strict=True):
+        assert r.build is not None and r.build.operations == 2 and r.build.failed_operations == 1
+        assert r.situation == q.build.built.scene.to_dict()  # the person labelled the built scene
+        assert r.build.sensed == q.build.sensed.scene.to_dict()
+        assert r.build.planned == q.build.planned.scene.to_dict()
+        assert r.build.planned != r.situation and r.build.feature_error > 0
+        torch.testing.assert_close(
+            torch.tensor(r.features, dtype=torch.float64), q.build.features, rtol=0, atol=0
+        )
+        torch.testing.assert_close(torch.tensor(r.belief), torch.tensor(q.belief))
+        assert r.gain == q.gain and r.asked <= r.answered
+    # the learner learned the sensed features of the labelled builds (the skip: nothing)
+    sensed = [q.build.features for q, a in zip(whole_qs, answers, strict=True) if a != "skip"]
+    torch.testing.assert_close(whole.learner.X[1:], torch.stack(sensed), rtol=0, atol=0)
+    assert whole.learner.y.tolist() == [1.0, 1.0, 0.0, 1.0]
+
+    part = _robot(setup, config, tmp_path / "part.jsonl")
+    _answer(part, answers[:2])  # a yes and a skip
+    part.close()
+    builder = CountingBuilder()
+    resumed = _robot(setup, config, tmp_path / "part.jsonl", resume=True, builder=builder)
+    assert builder.calls == 1  # only the question on screen was built: the rest replayed
+    q3 = resumed.current_question()
+    assert q3.number == 3 and q3.id == whole_qs[2].id
+    assert q3.situation.scene.to_dict() == whole_qs[2].situation.scene.to_dict()
+    torch.testing.assert_close(q3.build.features, whole_qs[2].build.features, rtol=0, atol=0)
+    _answer(resumed, answers[2:])
+    a, b = whole.learner, resumed.learner
+    torch.testing.assert_close(b.X, a.X, rtol=0, atol=0)
+    torch.testing.assert_close(
+        b.model.predict_proba(setup.X_test), a.model.predict_proba(setup.X_test)
+    )
+    assert b.scene.to_dict() == a.scene.to_dict()
+    assert b.rng.bit_generator.state == a.rng.bit_generator.state
+
+
+def test_a_robot_session_that_does_not_replay_is_refused(robot_setup, tmp_path):
+    config, setup = robot_setup
+    path = tmp_path / "s.jsonl"
+    session = _robot(setup, config, path)
+    _answer(session, ["no", "yes"])
+    session.close()
+    lines = path.read_text().splitlines()
+    rec = json.loads(lines[2])
+    rec["features"][0] += 0.01
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("\n".join([*lines[:2], json.dumps(rec)]) + "\n")
+    with pytest.raises(SessionError, match="line 3, question 2: the recorded features differ"):
+        _robot(setup, config, bad, resume=True)
+    other = TeachingConfig("close", queries=3, robot=True, seed=1, **ROBOT)
+    with pytest.raises(SessionError, match=r"line 2, question 1: .*cannot be replayed"):
+        TeachingSession(
+            _fresh(prepare(other)), other, path, read_session(path), robot=object(),
+            builder=CountingBuilder(),
+        )  # fmt: skip
+
+
+def test_a_robot_session_without_demo_starts_from_the_teachers_yes(tmp_path):
+    config = TeachingConfig("close", queries=2, robot=True, demo=False, **ROBOT)
+    setup = prepare(config)
+    answers = ["no", "skip", "yes", "no", "yes"]
+    whole = _robot(setup, config, tmp_path / "w.jsonl")
+    phases = []
+    for a in answers:
+        q = whole.current_question()
+        phases.append((q.phase, q.build is not None))
+        whole.answer(q.id, a)
+    assert phases == [("initial", False)] * 3 + [("query", True)] * 2 and whole.finished
+    # the yes is the table the robot starts from; the initial no is a label too
+    assert whole.learner.y.tolist() == [1.0, 0.0, 0.0, 1.0] and not whole.rates
+    part = _robot(setup, config, tmp_path / "p.jsonl")
+    _answer(part, answers[:4])
+    part.close()
+    resumed = _robot(setup, config, tmp_path / "p.jsonl", resume=True)
+    _answer(resumed, answers[4:])
+    torch.testing.assert_close(resumed.learner.X, whole.learner.X, rtol=0, atol=0)
+    X = whole.X_pool[:20]
+    torch.testing.assert_close(
+        resumed.learner.model.predict_proba(X), whole.learner.model.predict_proba(X)
+    )
+
+
+def test_a_failed_build_keeps_the_answers_and_resume_retries(robot_setup, tmp_path):
+    config, setup = robot_setup
+    good = CountingBuilder()
+
+    def fails_second(*args, **kwargs):
+        if good.calls == 1:
+            raise RuntimeError("planner crashed")
+        return good(*args, **kwargs)
+
+    path = tmp_path / "s.jsonl"
+    session = _robot(setup, config, path, builder=fails_second)
+    out = session.answer(session.current_question().id, "yes")
+    assert out.next is None and "could not build the next situation" in session.finished_reason
+    session.close()
+    assert [r.answer for r in read_session(path).records] == ["yes"]
+    resumed = _robot(setup, config, path, resume=True)
+    assert resumed.current_question().number == 2 and not resumed.finished

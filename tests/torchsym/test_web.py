@@ -152,7 +152,8 @@ class _Teach:
         )
         self.lines: queue.Queue[str] = queue.Queue()
         self.seen: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
         self.url = self.wait_for(r"ready: open (http://\S+) ").group(1)
 
     def _read(self):
@@ -166,7 +167,9 @@ class _Teach:
             try:
                 line = self.lines.get(timeout=0.5)
             except queue.Empty:
-                if self.proc.poll() is not None and self.lines.empty():
+                # exited, and its last lines read (the reader ends at end of file)
+                reader_done = self.proc.poll() is not None and not self._reader.is_alive()
+                if reader_done and self.lines.empty():
                     break
                 continue
             self.seen.append(line)
