@@ -125,23 +125,9 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     from torchsym.experiments import run_experiment
 
     names = a.symbols or ("on,close" if a.robot else "upright,on,close")
-    symbols = [s.strip() for s in names.split(",") if s.strip()]
-    strategies = [s.strip() for s in a.strategies.split(",") if s.strip()]
-    bad = [s for s in symbols if s not in SYMBOL_FEATURES]
-    if bad or not symbols:
-        print(
-            f"torchsym: error: --symbols: unknown {bad or symbols}; known: "
-            f"{sorted(SYMBOL_FEATURES)}",
-            file=sys.stderr,
-        )
-        return 2
-    bad = [s for s in strategies if s not in ("random", "local", "global")]
-    if bad or not strategies:
-        print(
-            f"torchsym: error: --strategies: unknown {bad or strategies}; known: "
-            "random, local, global",
-            file=sys.stderr,
-        )
+    symbols = _names(names, sorted(SYMBOL_FEATURES), "--symbols")
+    strategies = _names(a.strategies, ["random", "local", "global"], "--strategies")
+    if symbols is None or strategies is None:
         return 2
     bars: list[tqdm] = []  # made at the first query, after the arguments are checked
 
@@ -290,6 +276,21 @@ def _learn_with_robot(
     return 0
 
 
+def _names(
+    text: str, known: Sequence[str], flag: str, problem: str = "unknown"
+) -> list[str] | None:
+    """The comma-separated names of an option, or ``None`` after a one-line error."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    bad = [n for n in names if n not in known]
+    if bad or not names:
+        print(
+            f"torchsym: error: {flag}: {problem} {bad or names}; known: {', '.join(known)}",
+            file=sys.stderr,
+        )
+        return None
+    return names
+
+
 def _one_thread() -> None:
     """Run torch on one thread for the robot's planning.
 
@@ -338,13 +339,8 @@ def _cmd_state(a: argparse.Namespace) -> int:
 
     symbols = None
     if a.symbols:
-        symbols = [s.strip() for s in a.symbols.split(",") if s.strip()]
-        unknown = [s for s in symbols if s not in ORACLES]
-        if unknown:
-            print(
-                f"torchsym: error: --symbols: no oracle for {unknown}; known: {sorted(ORACLES)}",
-                file=sys.stderr,
-            )
+        symbols = _names(a.symbols, sorted(ORACLES), "--symbols", "no oracle for")
+        if symbols is None:
             return 2
     found = False
     for i, scene in enumerate(iter_scenes(a.file)):
@@ -365,14 +361,8 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
 
     from torchsym.cleanup_experiment import GROUNDINGS, STRATEGIES, run_cleanup_experiment
 
-    groundings = [g.strip() for g in a.groundings.split(",") if g.strip()]
-    bad = [g for g in groundings if g not in GROUNDINGS]
-    if bad or not groundings:
-        print(
-            f"torchsym: error: --groundings: unknown {bad or groundings}; known: "
-            f"{', '.join(GROUNDINGS)}",
-            file=sys.stderr,
-        )
+    groundings = _names(a.groundings, list(GROUNDINGS), "--groundings")
+    if groundings is None:
         return 2
     try:
         queries = [int(q) for q in a.queries.split(",") if q.strip()]
