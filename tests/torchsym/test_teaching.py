@@ -4,13 +4,13 @@ import dataclasses
 import io
 import json
 import threading
-from types import SimpleNamespace
 
 import pytest
 import torch
 
 from scenegen.oracles import ORACLES
 from scenegen.scene import Scene
+from tests.torchsym.test_robot_learning import noisy
 from torchsym.calibration import symbol_classifier
 from torchsym.learning import ActiveLearner
 from torchsym.session import SessionError, read_session
@@ -251,18 +251,9 @@ class CountingBuilder:
 
     def __call__(self, robot, scene, target, noise=None, rng=None):
         self.calls += 1
-
-        def jitter(sc, scale):
-            objs = tuple(
-                dataclasses.replace(o, position=o.position + rng.normal(0.0, scale, 3))
-                for o in sc.objects
-            )
-            return dataclasses.replace(sc, objects=objs)
-
-        built = jitter(target, 0.003)
-        return SimpleNamespace(
-            built=built, sensed=jitter(built, 0.002), operations=[1, 2], failed_operations=1
-        )
+        result = noisy(robot, scene, target, noise, rng)
+        result.operations = [1, 2]
+        return result
 
 
 @pytest.fixture(scope="module")
