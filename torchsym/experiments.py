@@ -12,6 +12,7 @@ The simulated teacher is the symbol's oracle, evaluated once for the bank and th
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import time
@@ -288,6 +289,22 @@ def plot_fig2(curves: str | Path, path: str | Path, std_panel: bool = True) -> N
     fig.savefig(path)
 
 
+def _append_scenes(path: Path, rec: Any, symbol: str, strategy: str, run: int, query: int) -> None:
+    """Append a query's planned and built scenes to a scene file, two lines tagged in ``extra``.
+
+    They can be rendered (``scenegen render``) or handed to ``build`` again.
+    """
+    from scenegen.io import dumps_scene
+
+    tag = {"symbol": symbol, "strategy": strategy, "run": run, "query": query}
+    with open(path, "a", encoding="utf-8") as f:
+        for kind, sit in (("planned", rec.planned), ("built", rec.built)):
+            extra = {**dict(sit.scene.extra), "experiment2": {**tag, "scene": kind}}
+            if kind == "built":
+                extra["experiment2"]["label"] = bool(rec.label)
+            f.write(dumps_scene(dataclasses.replace(sit.scene, extra=extra)) + "\n")
+
+
 def run_robot_experiment(
     out: str | Path,
     symbols: Sequence[str] = ("on", "close"),
@@ -304,6 +321,7 @@ def run_robot_experiment(
     """Experiment 2 in simulation: the robot builds every query (:class:`RobotLearner`).
 
     Writes ``builds.csv`` (:data:`BUILD_COLUMNS`, a row per query as soon as it is answered),
+    ``built.jsonl`` (per query the planned and the built scene, tagged in ``extra``),
     ``curves.csv`` (:data:`CURVE_COLUMNS`, per symbol and strategy once its runs are done),
     ``fig3.png`` (as Fig. 3: mean rate against queries) and ``config.json``.
 
@@ -365,6 +383,8 @@ def run_robot_experiment(
     }
     builds, curves = out / "builds.csv", out / "curves.csv"
     builds.write_text(",".join(BUILD_COLUMNS) + "\n", encoding="utf-8")
+    scenes = out / "built.jsonl"
+    scenes.write_text("", encoding="utf-8")
     curves.write_text(",".join(CURVE_COLUMNS) + "\n", encoding="utf-8")
     t_all = time.perf_counter()
     for sym in symbols:
@@ -394,6 +414,7 @@ def run_robot_experiment(
                             f"{rec.feature_error:.6f},{rec.operations},"
                             f"{rec.failed_operations},{rec.seconds:.3f}\n"
                         )
+                    _append_scenes(scenes, rec, sym, strat, r, q)
                     if progress is not None:
                         progress(sym, strat, q)
             _append_curves(curves, sym, strat, rates)

@@ -120,6 +120,14 @@ def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
     curves = (out / "curves.csv").read_text().splitlines()
     assert curves[0] == ",".join(CURVE_COLUMNS) and len(curves) == 1 + 2 * 3
     assert (out / "fig3.png").stat().st_size > 1000
+    from scenegen.io import load_scenes
+
+    scenes = load_scenes(out / "built.jsonl")
+    assert len(scenes) == 2 * (len(builds) - 1)
+    tags = [s.extra["experiment2"] for s in scenes]
+    assert [t["scene"] for t in tags[:2]] == ["planned", "built"]
+    assert tags[1]["label"] == bool(int(row["label"])) and tags[1]["query"] == 1
+    assert scenes[0].query == scenes[1].query and scenes[0].objects != scenes[1].objects
     with pytest.raises(ValueError, match="runs must be >= 1"):
         run_robot_experiment(tmp_path / "x", runs=0, robot=object(), builder=perfect)
 
