@@ -34,6 +34,7 @@ __all__ = [
     "CURVE_COLUMNS",
     "batched_runs",
     "plot_fig2",
+    "plot_fig3",
     "run_experiment",
     "run_robot_experiment",
 ]
@@ -289,6 +290,88 @@ def plot_fig2(curves: str | Path, path: str | Path, std_panel: bool = True) -> N
     fig.savefig(path)
 
 
+def plot_fig3(
+    curves: str | Path,
+    builds: str | Path,
+    path: str | Path,
+    reference: str | Path | None = None,
+) -> None:
+    """Draw Fig. 3 of experiment 2: per symbol the rate, the feature error and failed builds.
+
+    Row 1: mean classification rate per strategy against queries, with the noise-free curves
+    of experiment 1 (``reference``, thin grey) for the gap. Row 2: mean distance between the
+    planned and the sensed features. Row 3: share of queries whose build had a failed
+    operation.
+
+    Args:
+        curves: ``curves.csv`` of :func:`run_robot_experiment`.
+        builds: Its ``builds.csv``.
+        path: The PNG to write.
+        reference: ``curves.csv`` of experiment 1 (:func:`run_experiment`), optional.
+    """
+    import csv
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    def table(file: str | Path) -> dict[tuple[str, str], list[tuple[int, float]]]:
+        out: dict[tuple[str, str], list[tuple[int, float]]] = {}
+        with open(file, encoding="utf-8") as f:
+            for r in csv.DictReader(f):
+                out.setdefault((r["symbol"], r["strategy"]), []).append(
+                    (int(r["query"]), float(r["mean"]))
+                )
+        return out
+
+    rates = table(curves)
+    ref = table(reference) if reference is not None else {}
+    per_query: dict[tuple[str, str, int], list[tuple[float, bool]]] = {}
+    with open(builds, encoding="utf-8") as f:
+        for r in csv.DictReader(f):
+            key = (r["symbol"], r["strategy"], int(r["query"]))
+            per_query.setdefault(key, []).append(
+                (float(r["feature_error"]), int(r["failed_operations"]) > 0)
+            )
+    symbols = list(dict.fromkeys(k[0] for k in rates))
+    fig = Figure(figsize=(4.2 * len(symbols), 8.4))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, len(symbols), squeeze=False)
+    styles = {"random": ":", "local": "--", "global": "-"}
+    for j, sym in enumerate(symbols):
+        top, mid, low = axes[0, j], axes[1, j], axes[2, j]
+        for (s, strat), pts in sorted(ref.items()):
+            if s == sym:
+                q, m = zip(*pts, strict=True)
+                top.plot(q, m, styles.get(strat, "-"), color="0.7", lw=1)
+        for (s, strat), pts in rates.items():
+            if s != sym:
+                continue
+            q, m = zip(*pts, strict=True)
+            line = top.plot(q, m, styles.get(strat, "-"), lw=2, label=f"{strat} (robot)")[0]
+            qs = sorted(k[2] for k in per_query if k[0] == sym and k[1] == strat)
+            err = [
+                sum(e for e, _ in per_query[sym, strat, k]) / len(per_query[sym, strat, k])
+                for k in qs
+            ]
+            bad = [
+                sum(b for _, b in per_query[sym, strat, k]) / len(per_query[sym, strat, k])
+                for k in qs
+            ]
+            mid.plot(qs, err, styles.get(strat, "-"), color=line.get_color())
+            low.plot(qs, bad, styles.get(strat, "-"), color=line.get_color())
+        top.set_title(sym + (" (grey: experiment 1, no robot)" if ref else ""), fontsize=9)
+        top.set_ylabel("classification rate")
+        top.legend(fontsize=7)
+        mid.set_ylabel("planned vs sensed features")
+        low.set_ylabel("builds with a failed operation")
+        low.set_ylim(-0.05, 1.05)
+        low.set_xlabel("queries")
+        for ax in (top, mid, low):
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
 def _append_scenes(path: Path, rec: Any, symbol: str, strategy: str, run: int, query: int) -> None:
     """Append a query's planned and built scenes to a scene file, two lines tagged in ``extra``.
 
@@ -423,5 +506,5 @@ def run_robot_experiment(
     config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
     config["finished"] = True
     _write_json(out / "config.json", config)
-    plot_fig2(curves, out / "fig3.png", std_panel=False)
+    plot_fig3(curves, builds, out / "fig3.png")
     return out
