@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -33,7 +34,9 @@ import torch
 from torch import Tensor
 
 from scenegen.samplers import sample_scenes
-from scenegen.scene import Scene
+from scenegen.scene import Scene, SceneObject
+from scenegen.shapes import Ball
+from scenegen.transforms import quat_to_matrix
 from torchsym.acquisition import AcquisitionFunction
 from torchsym.features import Situation, situations
 from torchsym.learning import STRATEGIES, make_acquisition
@@ -53,6 +56,12 @@ logger = logging.getLogger(__name__)
 Builder = Callable[..., Any]
 
 REFERENCE_SEED_OFFSET = 7_000_001
+
+FACE_DRAWS = 12
+"""With ``keep_faces``: draws per wanted candidate at most."""
+
+FLAT_COSINE = math.cos(math.radians(5.0))
+"""An object rests flat on a face when that face's axis is within 5 degrees of vertical."""
 """Default references are sampled with ``seed + REFERENCE_SEED_OFFSET``."""
 
 
@@ -153,6 +162,13 @@ class RobotLearner:
         seed: Seed of the candidate draws, the references and the noise.
         builder: ``build(robot, scene, target_scene, noise=, rng=) -> BuildResult``
             (default :func:`kinematics.execution.build`).
+        keep_faces: Offer only re-arrangements that one pick-and-place per object can build:
+            every object (but balls) rests flat on the same face as now, turned about the
+            vertical only. Turning a box or cylinder onto another face needs a regrasp, which
+            the planner does not do: without this, most builds of ``on`` queries failed on a
+            16-32 degree placement rotation error. Candidates are drawn until ``candidates``
+            pass (at most ``FACE_DRAWS`` times as many draws), else the draws are used as
+            they are.
 
     Raises:
         ValueError: For an unknown strategy, ``candidates < 1`` or a start scene without a
@@ -171,7 +187,9 @@ class RobotLearner:
         noise: Any = None,
         seed: int = 0,
         builder: Builder | None = None,
+        keep_faces: bool = True,
     ) -> None:
+        self.keep_faces = keep_faces
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
         if candidates < 1:
@@ -249,6 +267,27 @@ class RobotLearner:
         """The build proposed and not answered yet, if any."""
         return self._pending
 
+    def _candidates(self) -> list[Scene]:
+        """Fresh re-arrangements of the objects on the table (see ``keep_faces``)."""
+        name, n, objects = self.symbol.name, self.candidates, self.scene.objects
+        seed = self.seed * 100_003 + self.builds + 1
+        if not self.keep_faces:
+            return list(sample_scenes(name, n, seed=seed, objects=objects))
+        now = {o.name: _resting_face(o) for o in objects}
+        kept: list[Scene] = []
+        draws: list[Scene] = []
+        # the draws are a seeded stream: stopping early gives the same first scenes
+        for scene in sample_scenes(name, FACE_DRAWS * n, seed=seed, objects=objects):
+            draws.append(scene)
+            if all(_resting_face(o) in (now[o.name], None) for o in scene.objects):
+                kept.append(scene)
+                if len(kept) == n:
+                    break
+        if not kept:
+            logger.info("no candidate keeps the resting faces; using the first %d draws", n)
+            return draws[:n]
+        return kept
+
     def propose(self, replay: PendingBuild | None = None) -> PendingBuild:
         """Choose a re-arrangement of the objects on the table and build it; nothing is learned.
 
@@ -276,14 +315,7 @@ class RobotLearner:
                 "RobotLearner.propose(): the last build has not been answered (tell or skip)"
             )
         q = self.builds
-        cands = list(
-            sample_scenes(
-                self.symbol.name,
-                self.candidates,
-                seed=self.seed * 100_003 + q + 1,
-                objects=self.scene.objects,
-            )
-        )
+        cands = self._candidates()
         pool = situations(cands)
         X = self.symbol.features(pool)
         scores = self.acquisition()(X)
@@ -407,6 +439,15 @@ class RobotLearner:
 def _copy_state(state: dict[str, Any]) -> dict[str, Any]:
     """A deep copy of a bit generator's state (nested dicts of numbers)."""
     return {k: _copy_state(v) if isinstance(v, dict) else v for k, v in state.items()}
+
+
+def _resting_face(obj: SceneObject) -> int | None:
+    """The local axis that points up (0, 1, 2), ``-1`` if tilted, ``None`` for a ball."""
+    if isinstance(obj.shape, Ball):
+        return None
+    up = np.abs(quat_to_matrix(obj.quaternion)[2, :])
+    axis = int(np.argmax(up))
+    return axis if up[axis] > FLAT_COSINE else -1
 
 
 def _with_query(scene: Scene, like: Scene) -> Scene:

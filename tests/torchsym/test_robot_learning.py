@@ -217,3 +217,31 @@ def test_a_recorded_build_replays_without_the_robot():
     c = _learner(seed=6, builder=refuse)
     with pytest.raises(ValueError, match="but the replayed build chose"):
         c.propose(replay=builds[0])
+
+
+def test_candidates_keep_every_objects_resting_face_unless_told_not_to():
+    from torchsym.robot_learning import _resting_face
+
+    def faces(scene):
+        return {o.name: _resting_face(o) for o in scene.objects}
+
+    for keep in (True, False):
+        learner = RobotLearner(
+            _symbol("on"),
+            "random",
+            OracleTeacher("on"),
+            robot=object(),
+            builder=perfect,
+            candidates=10,
+            seed=0,
+            keep_faces=keep,
+        )
+        start = faces(learner.scene)
+        assert any(f is not None for f in start.values())
+        cands = learner._candidates()
+        assert len(cands) == 10
+        same = [faces(c) == start for c in cands]
+        if keep:
+            assert all(same)
+        else:
+            assert not all(same)  # the sampler turns objects onto other faces
