@@ -52,6 +52,11 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument(
         "--robot", action="store_true", help="the robot builds each query (experiment 2)"
     )
+    lp.add_argument(
+        "--keep-faces",
+        action="store_true",
+        help="with --robot: only re-arrangements that keep each object on its face",
+    )
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
     ep.add_argument(
         "--symbols",
@@ -68,6 +73,11 @@ def _parser() -> argparse.ArgumentParser:
         "--candidates", type=_count, default=None, help="per query: default 100 (30 with --robot)"
     )
     ep.add_argument("--robot", action="store_true", help="experiment 2: the robot builds queries")
+    ep.add_argument(
+        "--keep-faces",
+        action="store_true",
+        help="with --robot: only re-arrangements that keep each object on its face",
+    )
     ep.add_argument("--references", type=_count, default=100, help="references (global)")
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
@@ -156,8 +166,9 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
                 a.candidates or 30,
                 a.seed,
                 progress=progress,
+                keep_faces=a.keep_faces,
             )
-            files = ("builds.csv", "curves.csv", "fig3.png", "config.json")
+            files = ("builds.csv", "built.jsonl", "curves.csv", "fig3.png", "config.json")
         else:
             out = run_experiment(
                 a.output,
@@ -250,7 +261,12 @@ def _learn_with_robot(
     from torchsym.robot_learning import RobotLearner
 
     learner = RobotLearner(
-        symbol, a.strategy, teacher, candidates=min(a.candidates, 30), seed=a.seed
+        symbol,
+        a.strategy,
+        teacher,
+        candidates=min(a.candidates, 30),
+        seed=a.seed,
+        keep_faces=a.keep_faces,
     )
     rate = float(classification_rate(symbol.classifier, X_test, y_test))
     first = learner.scene.query

@@ -400,6 +400,7 @@ def run_robot_experiment(
     robot: Any = None,
     builder: Callable[..., Any] | None = None,
     progress: Callable[[str, str, int], None] | None = None,
+    keep_faces: bool = False,
 ) -> Path:
     """Experiment 2 in simulation: the robot builds every query (:class:`RobotLearner`).
 
@@ -420,6 +421,7 @@ def run_robot_experiment(
         robot: The robot (default ``kinematics.Robot.default()``).
         builder: Replaces :func:`kinematics.execution.build` (tests).
         progress: Called with ``(symbol, strategy, query)`` after each query.
+        keep_faces: Candidates keep every object's resting face (:class:`RobotLearner`).
 
     Returns:
         The output folder.
@@ -461,6 +463,7 @@ def run_robot_experiment(
         "test": test,
         "candidates": candidates,
         "seed": seed,
+        "keep_faces": keep_faces,
         "seconds": {},
         "finished": False,
     }
@@ -486,6 +489,7 @@ def run_robot_experiment(
                     candidates=candidates,
                     seed=seed + r,
                     builder=builder,
+                    keep_faces=keep_faces,
                 )
                 rates[0, r] = classification_rate(symbol.classifier, X_test, y_test)
                 for q in range(1, queries + 1):

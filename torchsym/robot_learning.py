@@ -165,10 +165,12 @@ class RobotLearner:
         keep_faces: Offer only re-arrangements that one pick-and-place per object can build:
             every object (but balls) rests flat on the same face as now, turned about the
             vertical only. Turning a box or cylinder onto another face needs a regrasp, which
-            the planner does not do: without this, most builds of ``on`` queries failed on a
-            16-32 degree placement rotation error. Candidates are drawn until ``candidates``
-            pass (at most ``FACE_DRAWS`` times as many draws), else the draws are used as
-            they are.
+            the planner does not do, so without this most builds of ``on`` queries fail (a
+            16-32 degree placement rotation error) and the teacher labels what was left; with
+            it builds succeed, but the learner never sees objects on other faces (in
+            experiment 2, ``on`` then ended at 0.85-0.87 instead of 0.88-0.94: see
+            docs/kinematics.md). Candidates are drawn until ``candidates`` pass (at most
+            ``FACE_DRAWS`` times as many draws), else the draws are used as they are.
 
     Raises:
         ValueError: For an unknown strategy, ``candidates < 1`` or a start scene without a
@@ -187,7 +189,7 @@ class RobotLearner:
         noise: Any = None,
         seed: int = 0,
         builder: Builder | None = None,
-        keep_faces: bool = True,
+        keep_faces: bool = False,
     ) -> None:
         self.keep_faces = keep_faces
         if strategy not in STRATEGIES:
