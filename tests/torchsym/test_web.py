@@ -148,6 +148,8 @@ class _Teach:
             stderr=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
             text=True,
+            encoding="utf-8",
+            errors="replace",  # a stray byte must not end the reader thread silently
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
         self.lines: queue.Queue[str] = queue.Queue()
@@ -158,8 +160,11 @@ class _Teach:
 
     def _read(self):
         assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            self.lines.put(line)
+        try:
+            for line in self.proc.stderr:
+                self.lines.put(line)
+        except Exception as e:  # reported by wait_for instead of dying unseen
+            self.lines.put(f"<reader failed: {e!r}>\n")
 
     def wait_for(self, pattern, timeout=90.0):
         end = time.monotonic() + timeout
@@ -176,7 +181,10 @@ class _Teach:
             m = re.search(pattern, line)
             if m:
                 return m
-        raise AssertionError(f"no line matching {pattern!r}; got:\n{''.join(self.seen)}")
+        raise AssertionError(
+            f"no line matching {pattern!r} (exit status {self.proc.poll()}); got:\n"
+            + "".join(self.seen)
+        )
 
     def stop(self):
         """Ctrl-C: the server stops cleanly."""
