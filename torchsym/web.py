@@ -25,6 +25,7 @@ import json
 import logging
 import os
 import re
+import signal
 import socket
 import threading
 import time
@@ -286,6 +287,7 @@ def serve(
     thread = threading.Thread(target=server.serve_forever, name="torchsym-web", daemon=True)
     thread.start()
     session: TeachingSession | None = None
+    restore = _stop_on_signals()
     try:
         say(f"teaching page: {server.url} (Ctrl-C stops)")
         setup = prepare(config)
@@ -312,7 +314,30 @@ def serve(
         say(f"stopped; {n} answers are in {path}" + (" (resume with --resume)" if n else ""))
         return 0
     finally:
+        restore()
         server.shutdown()
         server.server_close()
         if session is not None:
             session.close()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _stop_on_signals() -> Callable[[], None]:
+    """Make Ctrl-C (SIGINT) and SIGTERM stop the server cleanly; returns the undo.
+
+    A process started in the background by a non-interactive shell inherits SIGINT *ignored*,
+    and Python then installs no KeyboardInterrupt handler: the server would not stop on
+    SIGINT. Only the main thread can set handlers; elsewhere this does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+    return restore
