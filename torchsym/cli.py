@@ -222,24 +222,48 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         _one_thread()
         return _learn_with_robot(a, symbol, teacher, X_test, y_test, out, t0)
     learner = ActiveLearner(symbol, a.strategy, pool, teacher, ref, a.candidates, seed=a.seed)
-    first = learner.history[0]
-    rate = float(classification_rate(learner.model, X_test, y_test))
-    print(
-        f"query  0/{a.queries}: {_atom(a.symbol, first.situation)} (initial example)  "
-        f"test rate {rate:.3f}"
+    return _query_loop(
+        a,
+        learner.step,
+        lambda: float(classification_rate(learner.model, X_test, y_test)),
+        f"{_atom(a.symbol, learner.history[0].situation)} (initial example)",
+        lambda rec: (_atom(a.symbol, rec.situation), f"  belief {rec.belief:.2f}"),
+        symbol,
+        out,
+        t0,
     )
+
+
+def _query_loop(
+    a: argparse.Namespace,
+    step: Any,
+    rate: Any,
+    first: str,
+    describe: Any,
+    symbol: Any,
+    out: str,
+    t0: float,
+) -> int:
+    """The query loop of ``torchsym learn``: ask, print the test rate, save after each answer.
+
+    ``describe(record)`` gives the text before the answer and the text after it.
+    """
+    import time
+
+    print(f"query  0/{a.queries}: {first}  test rate {rate():.3f}")
+    r = 0.0
     for q in range(1, a.queries + 1):
-        rec = learner.step()
-        rate = float(classification_rate(learner.model, X_test, y_test))
+        rec = step()
+        r = rate()
+        head, tail = describe(rec)
         print(
-            f"query {q:2d}/{a.queries}: {_atom(a.symbol, rec.situation)} -> "
-            f"{'yes' if rec.label else 'no '}  belief {rec.belief:.2f}  test rate {rate:.3f}",
+            f"query {q:2d}/{a.queries}: {head} -> {'yes' if rec.label else 'no '}{tail}  "
+            f"test rate {r:.3f}",
             flush=True,
         )
         symbol.save(out)  # after every answer: an interrupted run keeps what it learned
-    symbol.save(out)
     print(
-        f"saved {out}; final test rate {rate:.3f} ({time.perf_counter() - t0:.1f} s)",
+        f"saved {out}; final test rate {r:.3f} ({time.perf_counter() - t0:.1f} s)",
         file=sys.stderr,
     )
     return 0
@@ -255,8 +279,6 @@ def _learn_with_robot(
     t0: float,
 ) -> int:
     """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
-    import time
-
     from torchsym.learning import classification_rate
     from torchsym.robot_learning import RobotLearner
 
@@ -268,28 +290,21 @@ def _learn_with_robot(
         seed=a.seed,
         keep_faces=a.keep_faces,
     )
-    rate = float(classification_rate(symbol.classifier, X_test, y_test))
-    first = learner.scene.query
-    print(
-        f"query  0/{a.queries}: {first.atom()} (initial example, on the table)  "
-        f"test rate {rate:.3f}"
+    return _query_loop(
+        a,
+        learner.step,
+        lambda: float(classification_rate(symbol.classifier, X_test, y_test)),
+        f"{learner.scene.query.atom()} (initial example, on the table)",
+        lambda rec: (
+            f"{_atom(a.symbol, rec.planned)} built in {rec.operations} operations "
+            f"({rec.failed_operations} failed, {rec.seconds:.1f} s), "
+            f"feature error {rec.feature_error:.3f}",
+            "",
+        ),
+        symbol,
+        out,
+        t0,
     )
-    for q in range(1, a.queries + 1):
-        rec = learner.step()
-        rate = float(classification_rate(symbol.classifier, X_test, y_test))
-        print(
-            f"query {q:2d}/{a.queries}: {_atom(a.symbol, rec.planned)} built in "
-            f"{rec.operations} operations ({rec.failed_operations} failed, {rec.seconds:.1f} s), "
-            f"feature error {rec.feature_error:.3f} -> {'yes' if rec.label else 'no '}  "
-            f"test rate {rate:.3f}",
-            flush=True,
-        )
-        symbol.save(out)
-    print(
-        f"saved {out}; final test rate {rate:.3f} ({time.perf_counter() - t0:.1f} s)",
-        file=sys.stderr,
-    )
-    return 0
 
 
 def _names(
