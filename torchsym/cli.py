@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from scenegen.cli import OneLineParser, whole_number
@@ -236,10 +236,10 @@ def _cmd_learn(a: argparse.Namespace) -> int:
 
 def _query_loop(
     a: argparse.Namespace,
-    step: Any,
-    rate: Any,
+    step: Callable[[], Any],
+    rate: Callable[[], float],
     first: str,
-    describe: Any,
+    describe: Callable[[Any], tuple[str, str]],
     symbol: Any,
     out: str,
     t0: float,
