@@ -17,9 +17,9 @@ import torch
 
 from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
-from torchsym.acquisition import GlobalEntropyReduction
-from torchsym.features import feature_map, situations
-from torchsym.models import GPSymbolClassifier
+from torchsym.acquisition.entropy import GlobalEntropyReduction
+from torchsym.symbols.features import feature_map, situations
+from torchsym.models.gp_classifier import GPSymbolClassifier
 
 
 def _spearman(a: torch.Tensor, b: torch.Tensor) -> float:

@@ -40,9 +40,9 @@ import warnings
 import numpy as np
 import torch
 
-from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy
-from torchsym.calibration import SYMBOL_HYPERPARAMETERS, symbol_classifier
-from torchsym.data import symbol_data
+from torchsym.acquisition.entropy import GlobalEntropyReduction, LocalEntropy
+from torchsym.symbols.calibration import SYMBOL_HYPERPARAMETERS, symbol_classifier
+from torchsym.symbols.data import symbol_data
 
 LEARNERS = ("ts-local", "ts-global", "ts-global-x", "skal-us", "skal-eer")
 

@@ -1,15 +1,15 @@
 """torchsym: a robot learns grounded relational symbols from a teacher by active learning.
 
 The learning side of the project: feature maps from situations to tensors
-(:mod:`torchsym.features`), GP symbol classifiers (:mod:`torchsym.models`), symbols and
-symbolic states (:mod:`torchsym.symbols`, :mod:`torchsym.state`), acquisition functions
-(:mod:`torchsym.acquisition`), teachers (:mod:`torchsym.teachers`) and the active-learning
-loop (:mod:`torchsym.learning`), with per-symbol kernel hyperparameters
-(:mod:`torchsym.calibration`) and labelled data (:mod:`torchsym.data`). Geometry lives in
+(:mod:`torchsym.symbols.features`), GP symbol classifiers (:mod:`torchsym.models.gp_classifier`), symbols and
+symbolic states (:mod:`torchsym.symbols.symbol`, :mod:`torchsym.symbols.state`), acquisition functions
+(:mod:`torchsym.acquisition.entropy`), teachers (:mod:`torchsym.active.teachers`) and the active-learning
+loop (:mod:`torchsym.active.learner`), with per-symbol kernel hyperparameters
+(:mod:`torchsym.symbols.calibration`) and labelled data (:mod:`torchsym.symbols.data`). Geometry lives in
 :mod:`scenegen`, the robot in :mod:`kinematics`.
 """
 
-from torchsym.acquisition import (
+from torchsym.acquisition.entropy import (
     AcquisitionFunction,
     GlobalEntropyReduction,
     GPyTorchPosterior,
@@ -19,13 +19,13 @@ from torchsym.acquisition import (
     local_entropy,
     random_score,
 )
-from torchsym.calibration import SYMBOL_HYPERPARAMETERS, Hyperparameters, symbol_classifier
-from torchsym.features import FeatureMap, Situation, feature_map, register_feature_map, situations
-from torchsym.learning import ActiveLearner, QueryRecord, classification_rate
-from torchsym.models import GPSymbolClassifier
-from torchsym.state import ground_atoms, oracle_state
-from torchsym.symbols import Symbol, symbolic_state
-from torchsym.teachers import NoisyTeacher, OracleTeacher, Teacher
+from torchsym.symbols.calibration import SYMBOL_HYPERPARAMETERS, Hyperparameters, symbol_classifier
+from torchsym.symbols.features import FeatureMap, Situation, feature_map, register_feature_map, situations
+from torchsym.active.learner import ActiveLearner, QueryRecord, classification_rate
+from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.symbols.state import ground_atoms, oracle_state
+from torchsym.symbols.symbol import Symbol, symbolic_state
+from torchsym.active.teachers import NoisyTeacher, OracleTeacher, Teacher
 
 __version__ = "0.1.0"
 

@@ -26,8 +26,8 @@ __all__ = ["main"]
 
 def _parser() -> argparse.ArgumentParser:
     from torchsym import __version__
-    from torchsym.calibration import CALIBRATION_SEED
-    from torchsym.data import SYMBOL_FEATURES
+    from torchsym.symbols.calibration import CALIBRATION_SEED
+    from torchsym.symbols.data import SYMBOL_FEATURES
 
     p = OneLineParser(
         prog="torchsym", description="Active learning of grounded relational symbols."
@@ -131,8 +131,8 @@ _count = whole_number(1)
 def _cmd_experiment(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from torchsym.data import SYMBOL_FEATURES
-    from torchsym.experiments import run_experiment
+    from torchsym.symbols.data import SYMBOL_FEATURES
+    from torchsym.experiments.simulated import run_experiment
 
     names = a.symbols or ("on,close" if a.robot else "upright,on,close")
     symbols = _names(names, sorted(SYMBOL_FEATURES), "--symbols")
@@ -152,7 +152,7 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
 
     try:
         if a.robot:
-            from torchsym.experiments import run_robot_experiment
+            from torchsym.experiments.simulated import run_robot_experiment
 
             _one_thread()
 
@@ -194,7 +194,7 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
 def _cmd_calibrate(a: argparse.Namespace) -> int:
     import dataclasses
 
-    from torchsym.calibration import calibrate
+    from torchsym.symbols.calibration import calibrate
 
     hp = calibrate(a.symbol, a.n, a.seed, a.iterations)
     print(json.dumps({a.symbol: dataclasses.asdict(hp)}))
@@ -204,9 +204,9 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 def _cmd_learn(a: argparse.Namespace) -> int:
     import time
 
-    from torchsym.data import learning_setup
-    from torchsym.learning import ActiveLearner, classification_rate
-    from torchsym.teachers import OracleTeacher
+    from torchsym.symbols.data import learning_setup
+    from torchsym.active.learner import ActiveLearner, classification_rate
+    from torchsym.active.teachers import OracleTeacher
 
     out = a.output or f"{a.symbol}.pt"
     t0 = time.perf_counter()
@@ -279,8 +279,8 @@ def _learn_with_robot(
     t0: float,
 ) -> int:
     """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
-    from torchsym.learning import classification_rate
-    from torchsym.robot_learning import RobotLearner
+    from torchsym.active.learner import classification_rate
+    from torchsym.active.robot import RobotLearner
 
     learner = RobotLearner(
         symbol,
@@ -339,7 +339,7 @@ def _atom(symbol: str, situation: object) -> str:
 
 def _cmd_teach(a: argparse.Namespace) -> int:
     """``torchsym teach SYMBOL``: a person answers the learner's questions (issue 6)."""
-    from torchsym.teaching import TeachingConfig, open_session
+    from torchsym.teach.session import TeachingConfig, open_session
 
     if a.port > 65535:
         raise ValueError(f"--port: must be at most 65535, got {a.port}")
@@ -353,10 +353,10 @@ def _cmd_teach(a: argparse.Namespace) -> int:
         _one_thread()
     out = a.output or f"{a.symbol}.pt"
     if a.teacher == "terminal":
-        from torchsym.terminal import run_terminal
+        from torchsym.teach.terminal import run_terminal
 
         return run_terminal(config, path, previous, out)
-    from torchsym.web import serve
+    from torchsym.teach.web import serve
 
     return serve(
         config, path, previous, out, a.host, a.port, lambda m: print(m, file=sys.stderr, flush=True)
@@ -366,7 +366,7 @@ def _cmd_teach(a: argparse.Namespace) -> int:
 def _cmd_state(a: argparse.Namespace) -> int:
     from scenegen.io import iter_scenes
     from scenegen.oracles import ORACLES
-    from torchsym.state import oracle_state
+    from torchsym.symbols.state import oracle_state
 
     symbols = None
     if a.symbols:
@@ -387,10 +387,10 @@ def _cmd_state(a: argparse.Namespace) -> int:
 
 
 def _cmd_cleanup(a: argparse.Namespace) -> int:
-    """``torchsym cleanup``: experiment 3 (``torchsym.cleanup_experiment``)."""
+    """``torchsym cleanup``: experiment 3 (``torchsym.experiments.cleanup``)."""
     from tqdm import tqdm
 
-    from torchsym.cleanup_experiment import GROUNDINGS, STRATEGIES, run_cleanup_experiment
+    from torchsym.experiments.cleanup import GROUNDINGS, STRATEGIES, run_cleanup_experiment
 
     groundings = _names(a.groundings, list(GROUNDINGS), "--groundings")
     if groundings is None:

@@ -16,7 +16,7 @@ import torch
 from scipy import integrate, stats
 from torch.testing import assert_close
 
-from torchsym.acquisition import (
+from torchsym.acquisition.entropy import (
     AcquisitionFunction,
     GlobalEntropyReduction,
     GPyTorchPosterior,
@@ -30,7 +30,7 @@ from torchsym.acquisition import (
     probit_mutual_information,
     random_score,
 )
-from torchsym.models import GPSymbolClassifier
+from torchsym.models.gp_classifier import GPSymbolClassifier
 
 F64 = torch.float64
 
@@ -417,7 +417,7 @@ def test_gpytorch_adapter_on_an_exact_gp():
 
 
 def test_global_score_same_with_and_without_the_reference_side_shortcut():
-    from torchsym.models import GPSymbolClassifier
+    from torchsym.models.gp_classifier import GPSymbolClassifier
 
     g = torch.Generator().manual_seed(4)
     X = torch.randn(2, 12, 3, generator=g, dtype=torch.float64)

@@ -3,14 +3,14 @@
 import pytest
 import torch
 
-from torchsym.calibration import (
+from torchsym.symbols.calibration import (
     CALIBRATION_SEED,
     SYMBOL_HYPERPARAMETERS,
     calibrate,
     symbol_classifier,
 )
-from torchsym.data import SYMBOL_FEATURES, symbol_data
-from torchsym.features import PAIR_FEATURES, feature_map
+from torchsym.symbols.data import SYMBOL_FEATURES, symbol_data
+from torchsym.symbols.features import PAIR_FEATURES, feature_map
 
 DISTANCE = 12 + PAIR_FEATURES.index("distance")
 

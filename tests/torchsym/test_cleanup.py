@@ -8,8 +8,8 @@ from scenegen import Ball, Box, Scene, SceneObject, Tray
 from scenegen.oracles import ORACLES
 from scenegen.samplers import sample_scenes
 from scenegen.stability import check_steady
-from torchsym.calibration import symbol_classifier
-from torchsym.cleanup import (
+from torchsym.symbols.calibration import symbol_classifier
+from torchsym.cleanup.world import (
     CleanupNoise,
     CleanupWorld,
     Snapshot,
@@ -21,9 +21,9 @@ from torchsym.cleanup import (
     optimal_curve,
     perceive,
 )
-from torchsym.features import Situation, feature_map
+from torchsym.symbols.features import Situation, feature_map
 from torchsym.relational.atoms import Atom, parse_state
-from torchsym.symbols import Symbol
+from torchsym.symbols.symbol import Symbol
 
 EXACT = CleanupNoise.none()
 

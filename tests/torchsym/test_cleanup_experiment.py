@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from torchsym.cleanup_experiment import REWARD_COLUMNS, RUN_COLUMNS, SETTING_COLUMNS
+from torchsym.experiments.cleanup import REWARD_COLUMNS, RUN_COLUMNS, SETTING_COLUMNS
 from torchsym.cli import main
 from torchsym.relational.rules import parse_rules
 

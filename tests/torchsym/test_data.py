@@ -5,8 +5,8 @@ import torch
 
 from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
-from torchsym.data import SYMBOL_FEATURES, TEST_SEED_OFFSET, labelled, symbol_data
-from torchsym.features import feature_map, situations
+from torchsym.symbols.data import SYMBOL_FEATURES, TEST_SEED_OFFSET, labelled, symbol_data
+from torchsym.symbols.features import feature_map, situations
 
 
 def test_symbol_data_labels_with_the_oracle():

@@ -5,8 +5,8 @@ import json
 import pytest
 import torch
 
-from torchsym.data import symbol_data
-from torchsym.experiments import CURVE_COLUMNS, batched_runs, run_experiment
+from torchsym.symbols.data import symbol_data
+from torchsym.experiments.simulated import CURVE_COLUMNS, batched_runs, run_experiment
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ from torch.testing import assert_close
 
 from scenegen import Ball, Box, Cylinder, Scene, SceneObject, Tray
 from scenegen.samplers import sample_scenes
-from torchsym import features
-from torchsym.features import (
+from torchsym.symbols import features
+from torchsym.symbols.features import (
     OBJECT_FEATURES,
     OBJECT_SCALE,
     PAIR_FEATURES,

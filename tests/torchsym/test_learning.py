@@ -7,11 +7,11 @@ import torch
 from scenegen import Ball, Box, Scene, SceneObject
 from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
-from torchsym.features import Situation, feature_map, situations
-from torchsym.learning import ActiveLearner, classification_rate
-from torchsym.models import GPSymbolClassifier
-from torchsym.symbols import Symbol, symbolic_state
-from torchsym.teachers import NoisyTeacher, OracleTeacher, Teacher
+from torchsym.symbols.features import Situation, feature_map, situations
+from torchsym.active.learner import ActiveLearner, classification_rate
+from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.symbols.symbol import Symbol, symbolic_state
+from torchsym.active.teachers import NoisyTeacher, OracleTeacher, Teacher
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 import torch
 from torch.testing import assert_close
 
-from torchsym.models import GPSymbolClassifier
+from torchsym.models.gp_classifier import GPSymbolClassifier
 
 F64 = torch.float64
 
@@ -606,10 +606,10 @@ def test_loc_scale_equal_standardising_by_hand():
 
 
 def test_features_into_classifier():
-    """The standardised features of torchsym.features feed the classifier directly."""
+    """The standardised features of torchsym.symbols.features feed the classifier directly."""
     from scenegen.oracles import holds
     from scenegen.samplers import sample_scenes
-    from torchsym.features import feature_map, situations
+    from torchsym.symbols.features import feature_map, situations
 
     pool = situations(sample_scenes("upright", 60, seed=5))
     X = feature_map("unary")(pool)

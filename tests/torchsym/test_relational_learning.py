@@ -26,7 +26,7 @@ from torchsym.relational import (
     parse_transition,
     rule_set_score,
 )
-from torchsym.relational.learning import _compile, _Example, _unique_substitution
+from torchsym.relational.rule_learning import _compile, _Example, _unique_substitution
 
 # --------------------------------------------------------------------------------------------
 # A small gripper world generated from known NID rules.

@@ -8,11 +8,11 @@ import pytest
 import torch
 
 from scenegen.oracles import holds
-from torchsym.calibration import symbol_classifier
-from torchsym.features import feature_map
-from torchsym.robot_learning import RobotLearner
-from torchsym.symbols import Symbol
-from torchsym.teachers import OracleTeacher
+from torchsym.symbols.calibration import symbol_classifier
+from torchsym.symbols.features import feature_map
+from torchsym.active.robot import RobotLearner
+from torchsym.symbols.symbol import Symbol
+from torchsym.active.teachers import OracleTeacher
 
 
 def _symbol(name="close"):
@@ -100,7 +100,7 @@ def test_bad_input():
 
 
 def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
-    from torchsym.experiments import BUILD_COLUMNS, CURVE_COLUMNS, run_robot_experiment
+    from torchsym.experiments.simulated import BUILD_COLUMNS, CURVE_COLUMNS, run_robot_experiment
 
     out = run_robot_experiment(
         tmp_path / "exp2",
@@ -220,7 +220,7 @@ def test_a_recorded_build_replays_without_the_robot():
 
 
 def test_candidates_keep_every_objects_resting_face_unless_told_not_to():
-    from torchsym.robot_learning import _resting_face
+    from torchsym.active.robot import _resting_face
 
     def faces(scene):
         return {o.name: _resting_face(o) for o in scene.objects}

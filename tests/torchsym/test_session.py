@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from torchsym.session import (
+from torchsym.teach.records import (
     AnswerRecord,
     SessionError,
     SessionHeader,
@@ -78,11 +78,11 @@ def test_corrupt_last_line_is_reported_skipped_and_cut_on_resume(tmp_path, caplo
     good = path.read_bytes()
     with open(path, "ab") as f:
         f.write(b'{"question": 4, "phase": "que')  # a crash in the middle of a write
-    with caplog.at_level(logging.WARNING, logger="torchsym.session"):
+    with caplog.at_level(logging.WARNING, logger="torchsym.teach.records"):
         s = read_session(path, "on")
     assert s.corrupt_line == 5 and len(s.records) == 3 and s.valid_bytes == len(good)
     assert f"{path}, line 5" in caplog.text and "corrupt" in caplog.text
-    with caplog.at_level(logging.WARNING, logger="torchsym.session"):
+    with caplog.at_level(logging.WARNING, logger="torchsym.teach.records"):
         w = SessionWriter(path, resume=s)
     w.append(_record(4))
     w.close()

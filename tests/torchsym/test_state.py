@@ -12,7 +12,7 @@ from scenegen import Ball, Box, Cylinder, Scene, SceneObject, Tray, save_scenes
 from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
 from torchsym.cli import main
-from torchsym.state import ground_atoms, oracle_state
+from torchsym.symbols.state import ground_atoms, oracle_state
 
 
 def _scene():
@@ -117,7 +117,7 @@ def test_cli_learn_small(tmp_path):
     assert r.returncode == 0, r.stderr
     lines = [x for x in r.stdout.splitlines() if x.startswith("query")]
     assert len(lines) == 4 and "test rate" in lines[-1]
-    from torchsym.symbols import Symbol
+    from torchsym.symbols.symbol import Symbol
 
     sym = Symbol.load(out)
     assert sym.name == "close" and sym.classifier.train_X.shape == (4, 18)

@@ -11,12 +11,12 @@ import torch
 from scenegen.oracles import ORACLES
 from scenegen.scene import Scene
 from tests.torchsym.test_robot_learning import noisy
-from torchsym.calibration import symbol_classifier
-from torchsym.learning import ActiveLearner
-from torchsym.session import SessionError, read_session
-from torchsym.symbols import Symbol
-from torchsym.teachers import OracleTeacher
-from torchsym.teaching import (
+from torchsym.symbols.calibration import symbol_classifier
+from torchsym.active.learner import ActiveLearner
+from torchsym.teach.records import SessionError, read_session
+from torchsym.symbols.symbol import Symbol
+from torchsym.active.teachers import OracleTeacher
+from torchsym.teach.session import (
     StaleQuestionError,
     TeachingConfig,
     TeachingSession,
@@ -24,7 +24,7 @@ from torchsym.teaching import (
     open_session,
     prepare,
 )
-from torchsym.web import session_state
+from torchsym.teach.web import session_state
 
 SMALL = {"pool": 150, "candidates": 30, "reference": 30, "test": 150}
 FAST = {"iterations": 30, "warm_iterations": 20}
@@ -231,7 +231,7 @@ def test_questions_in_words(demo_setup):
     labels = object_labels(sit.scene)
     assert len(set(labels.values())) == len(labels)
     assert all(v.split()[0] in ("ball", "box", "cylinder", "tray") for v in labels.values())
-    from torchsym.teaching import Question
+    from torchsym.teach.session import Question
 
     q = Question("q1-0", 1, "query", 0, sit, "on", 0.5, 0.1, 0.0)
     a, b = (labels[n] for n in sit.args)
@@ -270,7 +270,7 @@ def _robot(setup, config, path, resume=False, builder=None):
 
 
 def test_a_robot_session_asks_about_built_scenes_and_resumes_exactly(robot_setup, tmp_path):
-    from torchsym.terminal import ask
+    from torchsym.teach.terminal import ask
 
     config, setup = robot_setup
     answers = ["yes", "skip", "no", "yes"]  # 3 labels and a skip

@@ -7,10 +7,10 @@ import sys
 
 import pytest
 
-from torchsym.session import read_session
-from torchsym.symbols import Symbol
-from torchsym.teaching import TeachingConfig, open_session
-from torchsym.terminal import parse_answer, run_terminal
+from torchsym.teach.records import read_session
+from torchsym.symbols.symbol import Symbol
+from torchsym.teach.session import TeachingConfig, open_session
+from torchsym.teach.terminal import parse_answer, run_terminal
 
 pexpect = pytest.importorskip("pexpect", reason="needs pexpect (test extra)")
 

@@ -24,10 +24,10 @@ import pytest
 
 from scenegen.oracles import ORACLES
 from torchsym.cli import main
-from torchsym.session import read_session
-from torchsym.symbols import Symbol
-from torchsym.teaching import TeachingConfig, TeachingSession, prepare
-from torchsym.web import TeachingServer
+from torchsym.teach.records import read_session
+from torchsym.symbols.symbol import Symbol
+from torchsym.teach.session import TeachingConfig, TeachingSession, prepare
+from torchsym.teach.web import TeachingServer
 
 SMALL = ["--pool", "150", "--candidates", "30", "--reference", "30", "--test", "150"]
 CHROMIUM = "/usr/bin/chromium"
@@ -120,7 +120,7 @@ def test_a_port_in_use_is_a_one_line_error(tmp_path, capsys):
 def test_bad_input_is_a_one_line_error(tmp_path, capsys, monkeypatch, argv, needle):
     path = tmp_path / "s.jsonl"
     if argv[0] in ("--no-resume-but-exists", "--other-symbol"):
-        from torchsym.session import SessionWriter
+        from torchsym.teach.records import SessionWriter
 
         cfg = TeachingConfig("close" if argv[0] == "--other-symbol" else "on")
         SessionWriter(path, header=cfg.header()).close()

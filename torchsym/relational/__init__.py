@@ -3,7 +3,7 @@
 Ground atoms are written ``pred(a,b)``; a state is the set of true atoms (closed world); an
 action is a ground atom like ``closeHandAround(b1)`` (:mod:`~torchsym.relational.atoms`).
 :mod:`~torchsym.relational.rules` holds noisy indeterministic deictic (NID) rules;
-:mod:`~torchsym.relational.learning` learns them from transitions (:func:`learn_rules`);
+:mod:`~torchsym.relational.rule_learning` learns them from transitions (:func:`learn_rules`);
 :mod:`~torchsym.relational.prada` plans with them (PRADA).
 """
 
@@ -21,7 +21,7 @@ from torchsym.relational.atoms import (
     parse_state,
     parse_transition,
 )
-from torchsym.relational.learning import (
+from torchsym.relational.rule_learning import (
     OPERATORS,
     OutcomeFit,
     fit_outcome_probabilities,

@@ -28,7 +28,7 @@ methods are then ``R x N x d`` (or ``N x d``, shared by all ``R``). Unbatched, `
 
 Hyperparameters are fixed by default (``learn_hyperparameters=False``): a teacher gives a
 few labels, from which lengthscales cannot be estimated reliably. The defaults, lengthscale
-``sqrt(d)`` on the standardised features of :mod:`torchsym.features` (the typical distance
+``sqrt(d)`` on the standardised features of :mod:`torchsym.symbols.features` (the typical distance
 between two inputs) and output scale 16, come from a comparison on the samplers' pools
 (20 runs each, 1 positive + 10 or 20 random labels, 1500 test situations; see
 ``docs/torchsym.md``): they were the best or within one standard error of the best for

@@ -43,7 +43,7 @@ Observation (:meth:`CleanupWorld.observe`, :func:`perceive`): the symbolic state
 - ``on(X,Y)`` by the oracle (:data:`scenegen.oracles.ORACLES`) over ordered pairs of objects
   on the table;
 - ``inside(X,T)`` for every object X on the table that is not a tray and every tray T, by the
-  *grounding*: ``"oracle"`` (0 or 1) or a learned :class:`~torchsym.symbols.Symbol` (its
+  *grounding*: ``"oracle"`` (0 or 1) or a learned :class:`~torchsym.symbols.symbol.Symbol` (its
   probability; the state holds the atom when it exceeds 0.5).
 
 The held object is not on the table: no ``on`` or ``inside`` atom mentions it. The *belief* is
@@ -85,9 +85,9 @@ from scenegen.samplers.placement import Retry, Workspace, free_spot, yaw
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball, Box, Tray
 from scenegen.transforms import quat_from_matrix, quat_multiply
-from torchsym.features import Situation
+from torchsym.symbols.features import Situation
 from torchsym.relational.atoms import Atom, State, parse_atom
-from torchsym.symbols import Symbol
+from torchsym.symbols.symbol import Symbol
 
 __all__ = [
     "ACTIONS",

@@ -2,7 +2,7 @@
 
 Experiment 1, the calibration of the symbols' hyperparameters and the command line all draw
 their banks and test sets through :func:`symbol_data`, so the same seed gives the same data
-everywhere. ``torchsym learn`` and the teaching sessions (:mod:`torchsym.teaching`) set up
+everywhere. ``torchsym learn`` and the teaching sessions (:mod:`torchsym.teach.session`) set up
 their learner through :func:`learning_setup`: the same seed gives them the same bank, test set,
 references and unfitted symbol.
 """
@@ -17,10 +17,10 @@ from torch import Tensor
 
 from scenegen.oracles import ORACLES
 from scenegen.samplers import sample_scenes
-from torchsym.features import FeatureMap, Situation, feature_map, situations
+from torchsym.symbols.features import FeatureMap, Situation, feature_map, situations
 
 if TYPE_CHECKING:
-    from torchsym.symbols import Symbol
+    from torchsym.symbols.symbol import Symbol
 
 __all__ = [
     "SYMBOL_FEATURES",
@@ -117,7 +117,7 @@ class LearningSetup:
 
     Attributes:
         symbol: The symbol, with an unfitted classifier
-            (:func:`torchsym.calibration.symbol_classifier`).
+            (:func:`torchsym.symbols.calibration.symbol_classifier`).
         pool: The bank of situations, ``N``.
         reference: Reference situations (``"global"``), or ``None``.
         X_test: Test features, ``T x d``, or ``None`` (no test set).
@@ -160,9 +160,9 @@ def learning_setup(
     Raises:
         KeyError: For a symbol without a feature map.
     """
-    from torchsym.calibration import symbol_classifier
-    from torchsym.symbols import Symbol
-    from torchsym.teachers import OracleTeacher
+    from torchsym.symbols.calibration import symbol_classifier
+    from torchsym.symbols.symbol import Symbol
+    from torchsym.active.teachers import OracleTeacher
 
     if symbol not in SYMBOL_FEATURES:
         raise KeyError(f"no feature map for symbol {symbol!r}; known: {sorted(SYMBOL_FEATURES)}")

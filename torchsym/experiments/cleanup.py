@@ -2,7 +2,7 @@
 
 Each run ``r``:
 
-1. **Learn** ``inside(X,Y)`` for the learned groundings: one :class:`~torchsym.learning.
+1. **Learn** ``inside(X,Y)`` for the learned groundings: one :class:`~torchsym.active.learner.
    ActiveLearner` per strategy (``active``: the local criterion, as in the paper; ``random``)
    on a bank of ``pool`` situations from the ``inside`` sampler, starting from a positive
    example, with the oracle teacher. The learner is stopped at each number of ``queries``
@@ -12,17 +12,17 @@ Each run ``r``:
    ``transitions`` in all): with probability :data:`EXPLORE_ANY` any ground action, otherwise
    one that can change something. The one true trajectory is perceived through every
    grounding, so all groundings learn from the same experience.
-3. **Learn the rules**: NID rules (:func:`torchsym.relational.learning.learn_rules`) from the
+3. **Learn the rules**: NID rules (:func:`torchsym.relational.rule_learning.learn_rules`) from the
    perceived transitions of each grounding; written as text to
    ``rules/<grounding>-<queries>-run<r>.txt``.
 4. **Act** for ``actions`` steps with PRADA (:class:`torchsym.relational.prada.PRADA`, reward
    :class:`~torchsym.relational.prada.AtomCountReward` over the goal atoms
-   :func:`torchsym.cleanup.goal_atoms`) on a fresh clean-up table, the same table and noise
+   :func:`torchsym.cleanup.world.goal_atoms`) on a fresh clean-up table, the same table and noise
    stream for every grounding of the run, planning from the belief of the grounding and
    recording the *real* (oracle) discounted cumulative reward after each action.
 
-The ``optimal`` curve is that of :func:`torchsym.cleanup.optimal_actions` on the run's table
-(every action succeeding as intended), :func:`torchsym.cleanup.optimal_curve`.
+The ``optimal`` curve is that of :func:`torchsym.cleanup.world.optimal_actions` on the run's table
+(every action succeeding as intended), :func:`torchsym.cleanup.world.optimal_curve`.
 
 Outputs in ``DIR``: ``runs.csv`` (:data:`RUN_COLUMNS`, one row per action, appended as it
 happens), ``settings.csv`` (:data:`SETTING_COLUMNS`, one row per grounding and run: how well
@@ -45,7 +45,7 @@ import numpy as np
 import torch
 
 from scenegen.samplers import sample_scene, scene_rng
-from torchsym.cleanup import (
+from torchsym.cleanup.world import (
     CleanupNoise,
     CleanupWorld,
     Snapshot,
@@ -56,10 +56,10 @@ from torchsym.cleanup import (
     optimal_curve,
     perceive,
 )
-from torchsym.experiments import _output_folder, _write_json
-from torchsym.features import Situation
+from torchsym.experiments.simulated import _output_folder, _write_json
+from torchsym.symbols.features import Situation
 from torchsym.relational.atoms import Atom, Transition
-from torchsym.symbols import Symbol
+from torchsym.symbols.symbol import Symbol
 
 __all__ = [
     "EXPLORE_ANY",
@@ -79,7 +79,7 @@ GROUNDINGS = ("active", "random", "oracle", "optimal")
 """The settings of Fig. 5 (``optimal`` is always written)."""
 
 STRATEGIES = {"active": "local", "random": "random"}
-"""The :class:`~torchsym.learning.ActiveLearner` strategy of each learned grounding."""
+"""The :class:`~torchsym.active.learner.ActiveLearner` strategy of each learned grounding."""
 
 REWARD_COLUMNS = ("grounding", "queries", "step", "mean", "std", "runs")
 """The columns of ``rewards.csv``, exactly."""
@@ -128,7 +128,7 @@ def explore(
     """Random actions in a world.
 
     With probability ``any_action`` any ground action, else one that can change something
-    (:meth:`~torchsym.cleanup.CleanupWorld.valid_actions`).
+    (:meth:`~torchsym.cleanup.world.CleanupWorld.valid_actions`).
 
     Args:
         world: The world (changed in place).
@@ -168,12 +168,12 @@ def learn_inside(
     Returns:
         Query count -> the symbol as it was after that many queries.
     """
-    from torchsym.calibration import symbol_classifier
-    from torchsym.data import SYMBOL_FEATURES
-    from torchsym.features import feature_map
-    from torchsym.learning import ActiveLearner
-    from torchsym.models import GPSymbolClassifier
-    from torchsym.teachers import OracleTeacher
+    from torchsym.symbols.calibration import symbol_classifier
+    from torchsym.symbols.data import SYMBOL_FEATURES
+    from torchsym.symbols.features import feature_map
+    from torchsym.active.learner import ActiveLearner
+    from torchsym.models.gp_classifier import GPSymbolClassifier
+    from torchsym.active.teachers import OracleTeacher
 
     fmap = feature_map(SYMBOL_FEATURES["inside"])
     symbol = Symbol("inside", 2, fmap, symbol_classifier("inside"))
@@ -222,7 +222,7 @@ def _check(
 def _relational() -> tuple[Any, Any, Any]:
     """``learn_rules``, ``PRADA``, ``AtomCountReward`` (a clear error while they are missing)."""
     try:
-        from torchsym.relational.learning import learn_rules
+        from torchsym.relational.rule_learning import learn_rules
         from torchsym.relational.prada import PRADA, AtomCountReward
     except ImportError as e:
         raise ValueError(
@@ -268,7 +268,7 @@ def run_cleanup_experiment(
         discount: ``gamma`` of the real reward and of the planner.
         horizon: The planner's horizon.
         samples: The planner's sampled action sequences.
-        noise: The world's noise (default :class:`~torchsym.cleanup.CleanupNoise`).
+        noise: The world's noise (default :class:`~torchsym.cleanup.world.CleanupNoise`).
         rule_options: More keyword arguments of ``learn_rules`` (``alpha``, ``p_min``...).
         planner_options: More keyword arguments of ``PRADA`` (``noise_softener``...).
         progress: Called with ``(grounding, queries, run, step)`` after every action.

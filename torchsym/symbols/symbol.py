@@ -1,8 +1,8 @@
 """Grounded relational symbols and the symbolic state of a scene.
 
 A symbol ``sigma = (p, f)`` is a predicate ``p`` with an arity and a discriminative function
-``f`` grounding it (paper, eq. 1): here a feature map (:mod:`torchsym.features`) and a
-classifier (:class:`~torchsym.models.GPSymbolClassifier`). The symbolic state of a scene is the
+``f`` grounding it (paper, eq. 1): here a feature map (:mod:`torchsym.symbols.features`) and a
+classifier (:class:`~torchsym.models.gp_classifier.GPSymbolClassifier`). The symbolic state of a scene is the
 set of ground atoms ``p(o)`` whose probability exceeds 0.5, over every object (unary) or
 ordered pair of distinct objects (binary): ``{"on(s1,b1)", "upright(c1)"}``.
 """
@@ -18,8 +18,8 @@ import torch
 from torch import Tensor
 
 from scenegen.scene import Scene
-from torchsym.features import FeatureMap, Situation, feature_map
-from torchsym.models import GPSymbolClassifier, load_state
+from torchsym.symbols.features import FeatureMap, Situation, feature_map
+from torchsym.models.gp_classifier import GPSymbolClassifier, load_state
 
 __all__ = ["Symbol", "symbolic_state"]
 

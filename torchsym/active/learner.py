@@ -5,7 +5,7 @@ the symbol holds, then each :meth:`~ActiveLearner.step` draws fresh candidates f
 of physically feasible situations (pool-based active learning), scores them with the
 strategy's acquisition function, asks the teacher about the best one, adds the answer and
 refits the classifier. A queried situation leaves the pool. For a teacher who answers in
-their own time (a person, :mod:`torchsym.teaching`), :meth:`~ActiveLearner.propose` chooses
+their own time (a person, :mod:`torchsym.teach.session`), :meth:`~ActiveLearner.propose` chooses
 the next situation and :meth:`~ActiveLearner.tell` (or :meth:`~ActiveLearner.skip`) adds the
 answer: ``step()`` is exactly ``propose``, ``teacher.label``, ``tell``.
 
@@ -23,16 +23,16 @@ from collections.abc import Callable, Sequence
 import torch
 from torch import Tensor
 
-from torchsym.acquisition import (
+from torchsym.acquisition.entropy import (
     AcquisitionFunction,
     GlobalEntropyReduction,
     LocalEntropy,
     RandomScore,
 )
-from torchsym.features import Situation
-from torchsym.models import GPSymbolClassifier
-from torchsym.symbols import Symbol
-from torchsym.teachers import Teacher
+from torchsym.symbols.features import Situation
+from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.symbols.symbol import Symbol
+from torchsym.active.teachers import Teacher
 
 __all__ = [
     "STRATEGIES",

@@ -11,7 +11,7 @@ are on the table (the symbol's sampler with ``objects=``), score them with the s
 robot build the best one (:func:`kinematics.execution.build`), ask the teacher about the built
 scene, add the sensed features, refit. The built scene is where the next query starts.
 
-For a teacher who answers in their own time (a person, :mod:`torchsym.teaching`),
+For a teacher who answers in their own time (a person, :mod:`torchsym.teach.session`),
 :meth:`~RobotLearner.propose` chooses and builds the next situation (a :class:`PendingBuild`)
 and :meth:`~RobotLearner.tell` (or :meth:`~RobotLearner.skip`) takes the answer: ``step()`` is
 exactly ``propose``, ``teacher.label(built)``, ``tell``. A build can be replayed without the
@@ -37,11 +37,11 @@ from scenegen.samplers import sample_scenes
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball
 from scenegen.transforms import quat_to_matrix
-from torchsym.acquisition import AcquisitionFunction
-from torchsym.features import Situation, situations
-from torchsym.learning import STRATEGIES, make_acquisition
-from torchsym.symbols import Symbol
-from torchsym.teachers import Teacher
+from torchsym.acquisition.entropy import AcquisitionFunction
+from torchsym.symbols.features import Situation, situations
+from torchsym.active.learner import STRATEGIES, make_acquisition
+from torchsym.symbols.symbol import Symbol
+from torchsym.active.teachers import Teacher
 
 __all__ = [
     "REFERENCE_SEED_OFFSET",

@@ -71,7 +71,7 @@ Two approximations, for comparison and as the paper's reference:
 
 Shapes (``ARCHITECTURE.md``): ``R`` batched models, ``N`` candidates, ``K`` references, ``d``
 features; inputs ``batch x N x d`` (or ``N x d``), scores ``batch x N`` where ``batch`` is the
-model's batch shape broadcast with that of the inputs. :class:`~torchsym.models.GPSymbolClassifier`
+model's batch shape broadcast with that of the inputs. :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`
 supports ``batch = (R,)``; any object with ``marginals`` and ``cross_covariance`` following the
 same broadcasting rules (e.g. a mock with ``R1 x R2``) works, and a plain GPyTorch model is
 wrapped by :class:`GPyTorchPosterior`. A model may also offer ``cross_covariance_with(X_ref)``
@@ -80,7 +80,7 @@ the covariance once rather than per chunk of candidates.
 
 Example:
     >>> import torch
-    >>> from torchsym.models import GPSymbolClassifier
+    >>> from torchsym.models.gp_classifier import GPSymbolClassifier
     >>> X = torch.tensor([[0.0, 0.0], [2.0, 0.0]], dtype=torch.float64)
     >>> clf = GPSymbolClassifier(iterations=20).fit(X, torch.tensor([1.0, 0.0]).double())
     >>> pool = torch.rand(7, 2, dtype=torch.float64)
@@ -156,7 +156,7 @@ class GPyTorchPosterior(torch.nn.Module):
     and returns the off-diagonal block of its covariance. The model must be in eval mode
     (``model.eval()``): in train mode GPyTorch returns a different distribution (the prior
     for an ``ExactGP``), so the adapter refuses rather than silently scoring the wrong thing.
-    It sees the model's own input space: a :class:`~torchsym.models.GPSymbolClassifier`'s
+    It sees the model's own input space: a :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`'s
     ``gp`` works on standardised features when ``loc`` / ``scale`` are set.
 
     Args:
@@ -165,7 +165,7 @@ class GPyTorchPosterior(torch.nn.Module):
 
     Example:
         >>> import torch
-        >>> from torchsym.models import GPSymbolClassifier
+        >>> from torchsym.models.gp_classifier import GPSymbolClassifier
         >>> X = torch.tensor([[0.0], [2.0]], dtype=torch.float64)
         >>> clf = GPSymbolClassifier(iterations=5).fit(X, torch.tensor([1.0, 0.0]).double())
         >>> post = GPyTorchPosterior(clf.gp)
@@ -241,7 +241,7 @@ def as_latent_posterior(model: Any) -> Any:
     """``model`` itself if it has ``marginals`` and ``cross_covariance``, else wrapped.
 
     Args:
-        model: A :class:`~torchsym.models.GPSymbolClassifier`, any :class:`LatentPosterior`,
+        model: A :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`, any :class:`LatentPosterior`,
             or a GPyTorch model (wrapped in :class:`GPyTorchPosterior`).
 
     Raises:
@@ -585,7 +585,7 @@ class AcquisitionFunction(torch.nn.Module, ABC):
     validated. The model is registered as a submodule when it is one.
 
     Args:
-        model: A :class:`~torchsym.models.GPSymbolClassifier`, any object with ``marginals``
+        model: A :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`, any object with ``marginals``
             and ``cross_covariance`` (:class:`LatentPosterior`), or a GPyTorch model (wrapped
             in :class:`GPyTorchPosterior`).
     """
@@ -651,7 +651,7 @@ class LocalEntropy(AcquisitionFunction):
 
     Example:
         >>> import torch
-        >>> from torchsym.models import GPSymbolClassifier
+        >>> from torchsym.models.gp_classifier import GPSymbolClassifier
         >>> X = torch.tensor([[0.0], [2.0]], dtype=torch.float64)
         >>> clf = GPSymbolClassifier(iterations=5).fit(X, torch.tensor([1.0, 0.0]).double())
         >>> LocalEntropy(clf)(torch.zeros(3, 1, dtype=torch.float64)).shape
@@ -672,7 +672,7 @@ class GlobalEntropyReduction(AcquisitionFunction):
 
     Args:
         model: The model (see :class:`AcquisitionFunction`); ``method="refit"`` needs a
-            :class:`~torchsym.models.GPSymbolClassifier` (``clone_unfitted``, ``train_X``,
+            :class:`~torchsym.models.gp_classifier.GPSymbolClassifier` (``clone_unfitted``, ``train_X``,
             ``train_y``).
         reference_X: Reference situations, ``K x d`` or ``batch x K x d``.
         method: ``"closed_form"`` (default; exact Bayesian update of the Gaussian posterior:

@@ -1,14 +1,14 @@
 """The web teacher: a local page that shows the robot's question and takes the answer.
 
 A standard-library server (:class:`http.server.ThreadingHTTPServer`) serves one hand-written
-page (``torchsym/static/teach.html``, shipped with the package: no asset is loaded from the
-internet) and a small JSON API over a :class:`~torchsym.teaching.TeachingSession`:
+page (``torchsym/teach/static/teach.html``, shipped with the package: no asset is loaded from the
+internet) and a small JSON API over a :class:`~torchsym.teach.session.TeachingSession`:
 
 - ``GET /`` the page; ``GET /api/state`` the question on screen, what the learner believes
   and why it asks, how the robot built it (robot sessions), the test rate so far (demo
   mode), and at the end the summary;
 - ``GET /api/picture/QUESTION_ID/VIEW`` a PNG of the question's situation from one of the two
-  :data:`~torchsym.teaching.VIEWS` (rendered by :mod:`scenegen.render`);
+  :data:`~torchsym.teach.session.VIEWS` (rendered by :mod:`scenegen.render`);
 - ``POST /api/answer`` with ``{"question": ID, "answer": "yes" | "no" | "skip"}``: 200 with the
   new state, or 409 for a question that is not on screen (not counted).
 
@@ -36,8 +36,8 @@ from importlib import resources
 from typing import Any
 
 from scenegen.scene import Scene
-from torchsym.session import SessionFile
-from torchsym.teaching import (
+from torchsym.teach.records import SessionFile
+from torchsym.teach.session import (
     GAIN_MEANING,
     VIEWS,
     StaleQuestionError,
@@ -57,7 +57,7 @@ _MAX_BODY = 10_000
 
 def page_html() -> bytes:
     """The teaching page (HTML with its script and style inline)."""
-    return resources.files("torchsym").joinpath("static/teach.html").read_bytes()
+    return resources.files("torchsym.teach").joinpath("static/teach.html").read_bytes()
 
 
 def session_state(session: TeachingSession | None, status: str = "") -> dict[str, Any]:
@@ -269,7 +269,7 @@ def serve(
     until interrupted.
 
     Args:
-        config: The settings (:func:`~torchsym.teaching.open_session`'s).
+        config: The settings (:func:`~torchsym.teach.session.open_session`'s).
         path: The session file.
         previous: Its contents when resuming, else ``None``.
         symbol_path: Where the symbol is saved after every label.

@@ -12,7 +12,7 @@ import random
 from typing import Protocol, runtime_checkable
 
 from scenegen.oracles import ORACLES
-from torchsym.features import Situation
+from torchsym.symbols.features import Situation
 
 __all__ = ["NoisyTeacher", "OracleTeacher", "Teacher"]
 

@@ -23,11 +23,11 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy, RandomScore
-from torchsym.calibration import symbol_classifier
-from torchsym.data import SymbolData, symbol_data
-from torchsym.learning import classification_rate
-from torchsym.models import GPSymbolClassifier
+from torchsym.acquisition.entropy import GlobalEntropyReduction, LocalEntropy, RandomScore
+from torchsym.symbols.calibration import symbol_classifier
+from torchsym.symbols.data import SymbolData, symbol_data
+from torchsym.active.learner import classification_rate
+from torchsym.models.gp_classifier import GPSymbolClassifier
 
 __all__ = [
     "BUILD_COLUMNS",
@@ -88,7 +88,7 @@ def batched_runs(
         references: Reference situations per run for ``global`` (from the bank).
         seed: Seed of the initial examples, the candidate draws and the references.
         classifier: Makes the (batched) classifier; default
-            :func:`~torchsym.calibration.symbol_classifier` of the data's symbol.
+            :func:`~torchsym.symbols.calibration.symbol_classifier` of the data's symbol.
         progress: Called with the query number after each query.
 
     Returns:
@@ -430,13 +430,13 @@ def run_robot_experiment(
         ValueError: For sizes below 1 or an output path that is a file.
     """
     from scenegen.oracles import ORACLES
-    from torchsym.calibration import symbol_classifier as make_classifier
-    from torchsym.data import SYMBOL_FEATURES, TEST_SEED_OFFSET, labelled
-    from torchsym.features import feature_map
-    from torchsym.learning import classification_rate
-    from torchsym.robot_learning import RobotLearner
-    from torchsym.symbols import Symbol
-    from torchsym.teachers import OracleTeacher
+    from torchsym.symbols.calibration import symbol_classifier as make_classifier
+    from torchsym.symbols.data import SYMBOL_FEATURES, TEST_SEED_OFFSET, labelled
+    from torchsym.symbols.features import feature_map
+    from torchsym.active.learner import classification_rate
+    from torchsym.active.robot import RobotLearner
+    from torchsym.symbols.symbol import Symbol
+    from torchsym.active.teachers import OracleTeacher
 
     for name, v in (
         ("runs", runs),

@@ -9,7 +9,7 @@ but stays below fixed values calibrated beforehand and costs 5-35 times the fit 
 (``benchmarks/hyperparameters.py``; ``docs/torchsym.md`` has the figures), so each symbol gets
 fixed ARD lengthscales chosen *before* any teaching: type-II maximum likelihood (the
 variational ELBO under the Gamma priors of
-:class:`~torchsym.models.GPSymbolClassifier`) on a calibration set of ``n`` situations from
+:class:`~torchsym.models.gp_classifier.GPSymbolClassifier`) on a calibration set of ``n`` situations from
 the symbol's sampler, labelled by its oracle, with a seed no experiment uses.
 
 :data:`SYMBOL_HYPERPARAMETERS` holds the result for the four symbols with an oracle, and
@@ -25,8 +25,8 @@ import dataclasses
 
 import torch
 
-from torchsym.data import labelled
-from torchsym.models import GPSymbolClassifier
+from torchsym.symbols.data import labelled
+from torchsym.models.gp_classifier import GPSymbolClassifier
 
 __all__ = [
     "CALIBRATION_SEED",
@@ -58,7 +58,7 @@ class Hyperparameters:
     seed: int
 
     def classifier(self, **kwargs: object) -> GPSymbolClassifier:
-        """A :class:`~torchsym.models.GPSymbolClassifier` with these fixed values."""
+        """A :class:`~torchsym.models.gp_classifier.GPSymbolClassifier` with these fixed values."""
         return GPSymbolClassifier(
             lengthscale=torch.tensor(self.lengthscale, dtype=torch.float64),
             outputscale=self.outputscale,
@@ -93,8 +93,8 @@ SYMBOL_HYPERPARAMETERS: dict[str, Hyperparameters] = {
 }
 # fmt: on
 """Calibrated hyperparameters per symbol (``calibrate(symbol)``, rounded to 2 decimals).
-Feature order: :data:`~torchsym.features.OBJECT_FEATURES` of the first argument, of the
-second, then :data:`~torchsym.features.PAIR_FEATURES`."""
+Feature order: :data:`~torchsym.symbols.features.OBJECT_FEATURES` of the first argument, of the
+second, then :data:`~torchsym.symbols.features.PAIR_FEATURES`."""
 
 
 def symbol_classifier(symbol: str, **kwargs: object) -> GPSymbolClassifier:
@@ -102,7 +102,7 @@ def symbol_classifier(symbol: str, **kwargs: object) -> GPSymbolClassifier:
 
     Args:
         symbol: The symbol's name.
-        **kwargs: Passed on to :class:`~torchsym.models.GPSymbolClassifier` (e.g.
+        **kwargs: Passed on to :class:`~torchsym.models.gp_classifier.GPSymbolClassifier` (e.g.
             ``iterations``).
 
     Returns:
@@ -122,7 +122,7 @@ def calibrate(
 ) -> Hyperparameters:
     """Type-II maximum likelihood of ARD lengthscales on an oracle-labelled calibration set.
 
-    Fits a :class:`~torchsym.models.GPSymbolClassifier` with learned hyperparameters (Gamma
+    Fits a :class:`~torchsym.models.gp_classifier.GPSymbolClassifier` with learned hyperparameters (Gamma
     priors centred on the defaults) to ``n`` sampled situations and returns its lengthscales
     and output scale.
 

@@ -15,8 +15,8 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
-from torchsym.session import SessionFile
-from torchsym.teaching import (
+from torchsym.teach.records import SessionFile
+from torchsym.teach.session import (
     GAIN_MEANING,
     Question,
     TeachingConfig,
@@ -102,7 +102,7 @@ def run_terminal(
     """Run a teaching session in the terminal.
 
     Args:
-        config: The settings (:func:`~torchsym.teaching.open_session`'s).
+        config: The settings (:func:`~torchsym.teach.session.open_session`'s).
         path: The session file.
         previous: Its contents when resuming, else ``None``.
         symbol_path: Where the symbol is saved after every label.

@@ -1,14 +1,14 @@
 """A person teaches a symbol: the teaching session, independent of how questions are shown.
 
 The paper (sec. 1, 4.3) has a human teacher answer the robot's questions: "is the symbol true
-in this situation?". :class:`TeachingSession` holds an :class:`~torchsym.learning.ActiveLearner`
+in this situation?". :class:`TeachingSession` holds an :class:`~torchsym.active.learner.ActiveLearner`
 and turns its loop inside out, because a person answers in their own time:
 :meth:`~TeachingSession.current_question` is the question on screen (with an id),
 :meth:`~TeachingSession.answer` takes ``yes``, ``no`` or ``skip`` for that id. Every answer is
-appended to the session file (:mod:`torchsym.session`), flushed and fsynced, *before* the
+appended to the session file (:mod:`torchsym.teach.records`), flushed and fsynced, *before* the
 learner moves on, so a killed process loses at most the question on screen; the symbol is
-saved after every label. The web page (:mod:`torchsym.web`) and the terminal
-(:mod:`torchsym.terminal`) are two faces of the same session.
+saved after every label. The web page (:mod:`torchsym.teach.web`) and the terminal
+(:mod:`torchsym.teach.terminal`) are two faces of the same session.
 
 Answers are counted once: a repeated answer to the question just answered (a second browser
 tab, a retried request) is acknowledged without being counted again; an answer to a question
@@ -26,7 +26,7 @@ classification rate of Fig. 3). Without demo mode nothing asks the oracle: the s
 shows situations in a seeded random order until the teacher says yes to one (the ``initial``
 phase; its no's and skips are kept too), then the learner asks.
 
-With the robot (``robot=True``, :class:`~torchsym.robot_learning.RobotLearner`), each question is
+With the robot (``robot=True``, :class:`~torchsym.active.robot.RobotLearner`), each question is
 a scene the robot *built*: it samples re-arrangements of the objects on the table, scores them,
 builds the best (planning and noisy execution, :func:`kinematics.execution.build`), and asks
 about what was built; the learner adds the *sensed* features with the answer. A skipped build
@@ -54,11 +54,11 @@ from typing import Any
 import torch
 
 from scenegen.scene import Scene
-from torchsym.data import SYMBOL_FEATURES, LearningSetup, learning_setup
-from torchsym.features import Situation
-from torchsym.learning import STRATEGIES, ActiveLearner, Proposal, classification_rate
-from torchsym.robot_learning import PendingBuild, RobotLearner, robot_references
-from torchsym.session import (
+from torchsym.symbols.data import SYMBOL_FEATURES, LearningSetup, learning_setup
+from torchsym.symbols.features import Situation
+from torchsym.active.learner import STRATEGIES, ActiveLearner, Proposal, classification_rate
+from torchsym.active.robot import PendingBuild, RobotLearner, robot_references
+from torchsym.teach.records import (
     ANSWERS,
     AnswerRecord,
     BuildRecord,
@@ -120,7 +120,7 @@ class TeachingConfig:
     """What a teaching session is built from.
 
     Attributes:
-        symbol: The symbol to teach (one of :data:`~torchsym.data.SYMBOL_FEATURES`).
+        symbol: The symbol to teach (one of :data:`~torchsym.symbols.data.SYMBOL_FEATURES`).
         strategy: ``"global"``, ``"local"`` or ``"random"``.
         queries: Labels (yes or no) to ask for after the initial example.
         seed: Seeds the bank, the test set, the references and the candidate draws.
@@ -232,15 +232,15 @@ def open_session(
 
 TeachingSetup = LearningSetup
 """The bank, the symbol, the references and (in demo mode) the test set of a session
-(:class:`~torchsym.data.LearningSetup`)."""
+(:class:`~torchsym.symbols.data.LearningSetup`)."""
 
 
 def prepare(config: TeachingConfig) -> LearningSetup:
     """Sample the bank (and the test set) as ``torchsym learn`` does, for the same seed.
 
-    The setup is :func:`~torchsym.data.learning_setup`'s (the test set only in demo mode). With
+    The setup is :func:`~torchsym.symbols.data.learning_setup`'s (the test set only in demo mode). With
     the robot, the references (``"global"``) are those ``torchsym learn --robot`` uses
-    (:func:`~torchsym.robot_learning.robot_references`), and the bank only serves the initial
+    (:func:`~torchsym.active.robot.robot_references`), and the bank only serves the initial
     phase without demo mode.
 
     Args:
@@ -500,7 +500,7 @@ class TeachingSession:
         self._initial_no: list[int] = []
         self._initial_skip: list[int] = []
         if config.demo:
-            from torchsym.teachers import OracleTeacher
+            from torchsym.active.teachers import OracleTeacher
 
             self.learner = self._learner(OracleTeacher(config.symbol), None)
             self._rate()
