@@ -1,0 +1,2 @@
+# make_pins.py wrote data/ with the code as it was before the re-cut (kept for the record).
+collect_ignore = ["make_pins.py"]
