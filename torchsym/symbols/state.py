@@ -1,72 +1,91 @@
-"""Symbolic states: every symbol over every object or ordered pair of a scene.
+"""The symbolic state of a scene: the ground atoms that hold, by oracles or learned symbols.
 
-A symbolic state is the set of true ground atoms, written ``pred(a,b)``, e.g.
-``{"on(s1,b1)", "upright(c1)"}`` (closed world: what is not in the set is false). Here the
-symbols are decided by the geometric oracles of :mod:`scenegen.oracles`, the teacher's ground
-truth; learned symbols replace the oracles with classifiers and the same enumeration.
+One function for any grounding: :func:`symbolic_state` takes symbols by name (their geometric
+oracle decides, :data:`~torchsym.symbols.registry.SYMBOLS`) or learned
+:class:`~torchsym.symbols.Symbol` objects (their classifier decides, ``P > threshold``, paper
+eq. 1), in any mix. :func:`ground_atoms` lists the argument tuples a symbol applies to.
 """
 
 from __future__ import annotations
 
-import itertools
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator
 
-from scenegen.oracles import ORACLES
 from scenegen.scene import Scene
+from torchsym.errors import InputDataError
+from torchsym.symbols.features import Situation
+from torchsym.symbols.registry import SYMBOLS, symbol_spec
+from torchsym.symbols.symbol import Symbol, ground_args
 
-__all__ = ["ground_atoms", "oracle_state"]
+__all__ = ["ground_atoms", "symbolic_state"]
 
 
-def ground_atoms(scene: Scene, symbol: str) -> Iterator[tuple[str, ...]]:
+def ground_atoms(scene: Scene, symbol: str | Symbol) -> Iterator[tuple[str, ...]]:
     """The argument tuples over which a symbol is defined in a scene.
 
     Args:
         scene: The scene.
-        symbol: A symbol with an oracle (``upright``, ``close``, ``on``, ``inside``).
+        symbol: A registered symbol's name, or a :class:`~torchsym.symbols.Symbol`.
 
     Yields:
         Name tuples: single objects for unary symbols, ordered pairs of distinct objects for
-        binary ones, skipping those for which the symbol is undefined (``upright`` of a ball).
+        binary ones, skipping those outside the symbol's domain (``upright`` of a ball).
 
     Raises:
-        KeyError: If the symbol has no oracle.
+        UnknownSymbolError: For a name that is not registered.
     """
-    if symbol not in ORACLES:
-        raise KeyError(f"no oracle for symbol {symbol!r}; known: {sorted(ORACLES)}")
-    oracle = ORACLES[symbol]
-    names = scene.names
-    combos = (
-        ((n,) for n in names) if oracle.arity == 1 else itertools.permutations(names, oracle.arity)
-    )
-    for args in combos:
-        if oracle.defined(scene, *args):
-            yield tuple(args)
+    if isinstance(symbol, Symbol):
+        yield from symbol.ground(scene)
+        return
+    spec = symbol_spec(symbol)
+    yield from ground_args(scene, spec.arity, spec.domain)
 
 
-def oracle_state(scene: Scene, symbols: Sequence[str] | None = None) -> set[str]:
-    """The symbolic state of a scene according to the oracles.
+def symbolic_state(
+    scene: Scene, symbols: Iterable[str | Symbol] | None = None, threshold: float = 0.5
+) -> set[str]:
+    """The ground atoms that hold in a scene.
 
     Args:
         scene: The scene.
-        symbols: Which symbols (default: all four).
+        symbols: Symbols by name (the oracle decides) or learned symbols (their unbatched
+            classifier decides); default: every registered symbol with an oracle.
+        threshold: A learned atom holds when its probability exceeds this (0.5, paper eq. 1).
 
     Returns:
-        The true ground atoms, e.g. ``{"on(s1,b1)", "close(s1,b1)", "upright(c1)"}``.
+        The set of true atoms, e.g. ``{"on(s1,b1)", "upright(c1)"}``.
+
+    Raises:
+        UnknownSymbolError: For a name that is not registered, or has no oracle.
+        InputDataError: For a learned symbol with a batched classifier.
 
     Example:
         >>> import numpy as np
         >>> from scenegen import Ball, Box, Scene, SceneObject
         >>> b = SceneObject("b1", Box((0.06, 0.06, 0.06)), np.array([0.0, 0.0, 0.03]))
         >>> s = SceneObject("s1", Ball(0.03), np.array([0.0, 0.0, 0.09]))
-        >>> sorted(oracle_state(Scene((b, s))))
+        >>> sorted(symbolic_state(Scene((b, s)), ["on", "close"]))
         ['close(b1,s1)', 'close(s1,b1)', 'on(s1,b1)']
     """
+    if symbols is None:
+        symbols = [name for name, spec in SYMBOLS.items() if spec.has_oracle]
     out: set[str] = set()
-    for sym in symbols if symbols is not None else sorted(ORACLES):
-        oracle = ORACLES.get(sym)
-        if oracle is None:
-            raise KeyError(f"no oracle for symbol {sym!r}; known: {sorted(ORACLES)}")
-        for args in ground_atoms(scene, sym):
-            if oracle(scene, *args):
-                out.add(f"{sym}({','.join(args)})")
+    for sym in symbols:
+        args = list(ground_atoms(scene, sym))
+        if not args:
+            continue
+        if isinstance(sym, Symbol):
+            p = sym.probability([Situation(scene, a) for a in args])
+            if p.dim() != 1:
+                raise InputDataError(
+                    f"symbolic_state: symbol {sym.name!r} has a batched classifier "
+                    f"(batch shape {tuple(p.shape[:-1])}); use one classifier per symbol"
+                )
+            out.update(
+                f"{sym.name}({','.join(a)})"
+                for a, pi in zip(args, p.tolist(), strict=True)
+                if pi > threshold
+            )
+        else:
+            spec = symbol_spec(sym)
+            out.update(f"{sym}({','.join(a)})" for a in args if spec.label(scene, a))
     return out

@@ -1,10 +1,10 @@
-"""Grounded relational symbols and the symbolic state of a scene.
+"""A grounded relational symbol: a predicate, its feature map and its classifier.
 
 A symbol ``sigma = (p, f)`` is a predicate ``p`` with an arity and a discriminative function
 ``f`` grounding it (paper, eq. 1): here a feature map (:mod:`torchsym.symbols.features`) and a
-classifier (:class:`~torchsym.models.gp_classifier.GPSymbolClassifier`). The symbolic state of a scene is the
-set of ground atoms ``p(o)`` whose probability exceeds 0.5, over every object (unary) or
-ordered pair of distinct objects (binary): ``{"on(s1,b1)", "upright(c1)"}``.
+classifier (:class:`~torchsym.models.GPSymbolClassifier`), applied to every object (unary) or
+ordered pair of distinct objects (binary) of a scene that its domain admits. The symbolic
+state of a scene is :func:`torchsym.symbols.symbolic_state`.
 """
 
 from __future__ import annotations
@@ -18,12 +18,31 @@ import torch
 from torch import Tensor
 
 from scenegen.scene import Scene
-from torchsym.symbols.features import FeatureMap, Situation, feature_map
 from torchsym.models.gp_classifier import GPSymbolClassifier, load_state
+from torchsym.symbols.features import FeatureMap, Situation, feature_map
 
-__all__ = ["Symbol", "symbolic_state"]
+__all__ = ["Domain", "Symbol", "ground_args"]
 
 Domain = Callable[[Scene, tuple[str, ...]], bool]
+"""Whether a symbol applies to an argument tuple of a scene."""
+
+
+def ground_args(scene: Scene, arity: int, domain: Domain | None = None) -> list[tuple[str, ...]]:
+    """The argument tuples of a symbol of this arity in a scene.
+
+    Args:
+        scene: The scene.
+        arity: 1 (every object) or 2 (every ordered pair of distinct objects).
+        domain: Keeps only the tuples it says the symbol applies to (``None``: all).
+
+    Returns:
+        The tuples, in the scene's object order.
+    """
+    names = scene.names
+    combos: Iterable[tuple[str, ...]] = (
+        ((n,) for n in names) if arity == 1 else itertools.permutations(names, arity)
+    )
+    return [a for a in combos if domain is None or domain(scene, a)]
 
 
 @dataclasses.dataclass
@@ -56,12 +75,8 @@ class Symbol:
             )
 
     def ground(self, scene: Scene) -> list[tuple[str, ...]]:
-        """The argument tuples of this symbol in a scene."""
-        names = scene.names
-        combos: Iterable[tuple[str, ...]] = (
-            ((n,) for n in names) if self.arity == 1 else itertools.permutations(names, 2)
-        )
-        return [a for a in combos if self.domain is None or self.domain(scene, a)]
+        """The argument tuples of this symbol in a scene (:func:`ground_args`)."""
+        return ground_args(scene, self.arity, self.domain)
 
     def probability(self, pool: list[Situation]) -> Tensor:
         """``P(p(o) | s)`` for each situation, shape ``N``."""
@@ -99,31 +114,3 @@ class Symbol:
             GPSymbolClassifier.from_state(d["classifier"]),
             domain,
         )
-
-
-def symbolic_state(scene: Scene, symbols: Iterable[Symbol], threshold: float = 0.5) -> set[str]:
-    """The ground atoms that hold in a scene by the symbols' classifiers.
-
-    Args:
-        scene: The scene.
-        symbols: Fitted symbols (unbatched classifiers).
-        threshold: An atom holds when its probability exceeds this (0.5, paper eq. 1).
-
-    Returns:
-        The set of true atoms, e.g. ``{"on(s1,b1)", "upright(c1)"}``.
-    """
-    out: set[str] = set()
-    for sym in symbols:
-        args = sym.ground(scene)
-        if not args:
-            continue
-        p = sym.probability([Situation(scene, a) for a in args])
-        if p.dim() != 1:
-            raise ValueError(
-                f"symbolic_state: symbol {sym.name!r} has a batched classifier "
-                f"(batch shape {tuple(p.shape[:-1])}); use one classifier per symbol"
-            )
-        for a, pi in zip(args, p.tolist(), strict=True):
-            if pi > threshold:
-                out.add(f"{sym.name}({','.join(a)})")
-    return out
