@@ -11,6 +11,7 @@ __all__ = [
     "InputDataError",
     "NotFittedError",
     "PoolExhaustedError",
+    "RelationalError",
     "TorchsymError",
     "UnknownStrategyError",
     "UnknownSymbolError",
@@ -42,3 +43,10 @@ class NotFittedError(TorchsymError, RuntimeError):
 
 class PoolExhaustedError(TorchsymError, RuntimeError):
     """A candidate source with nothing left to offer."""
+
+
+class RelationalError(TorchsymError, ValueError):
+    """A malformed atom, literal, state, transition, rule or belief (:mod:`torchsym.relational`).
+
+    The message says where (``"transition 3, action: ..."``, ``"line 7: ..."``).
+    """

@@ -23,7 +23,10 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import typing
 from collections.abc import Iterable, Mapping
+
+from torchsym.errors import RelationalError
 
 __all__ = [
     "Atom",
@@ -43,10 +46,6 @@ __all__ = [
 _NAME = r"[A-Za-z_][A-Za-z0-9_\-]*"
 _ATOM = re.compile(rf"^\s*({_NAME})\s*(?:\(\s*([^()]*?)\s*\))?\s*$")
 _ARG = re.compile(rf"^{_NAME}$")
-
-
-class RelationalError(ValueError):
-    """A malformed atom, literal, state, transition or rule (the message says where)."""
 
 
 def is_variable(name: str) -> bool:
@@ -244,9 +243,13 @@ def parse_transition(
     return Transition(parse_state(s, f"{pre}state"), action, parse_state(s2, f"{pre}next_state"))
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class Signature:
     """The predicates (with arities) and actions a domain knows.
+
+    Example:
+        >>> sig = Signature(predicates={"on": 2, "inhand": 1}, actions={"grab": 1})
+        >>> sig.check(parse_transition((["on(a,b)"], "grab(a)", ["inhand(a)"])))
 
     Attributes:
         predicates: State predicate -> arity.
@@ -270,7 +273,7 @@ class Signature:
                 for a in atoms:
                     _note(preds, a, f"transition {i}, {part}")
             _note(acts, t.action, f"transition {i}, action")
-        return cls(preds, acts)
+        return cls(predicates=preds, actions=acts)
 
     def check(self, t: Transition, where: str = "") -> None:
         """Raise if a transition uses unknown predicates/actions or wrong arities.
@@ -285,7 +288,9 @@ class Signature:
         self._check(self.actions, t.action, f"{pre}action", "action")
 
     @staticmethod
-    def _check(table: Mapping[str, int], a: Atom, where: str, kind: str) -> None:
+    def _check(
+        table: Mapping[str, int], a: Atom, where: str, kind: typing.Literal["predicate", "action"]
+    ) -> None:
         if a.predicate not in table:
             raise RelationalError(
                 f"{where}: unknown {kind} {a.predicate!r} in {a}; known: {sorted(table)}"

@@ -45,6 +45,7 @@ import math
 import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 
+from torchsym.errors import InputDataError
 from torchsym.relational.atoms import (
     Atom,
     Literal,
@@ -78,9 +79,21 @@ DEFAULT_NOISE = 0.5
 Outcome = tuple[Literal, ...]
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class NIDRule:
     """One NID rule.
+
+    Example:
+        >>> from torchsym.relational.atoms import parse_atom, parse_literal
+        >>> rule = NIDRule(
+        ...     action=parse_atom("grab(X)"),
+        ...     context=(parse_literal("ball(X)"),),
+        ...     outcomes=((parse_literal("inhand(X)"),),),
+        ...     probabilities=(0.9,),
+        ...     noise=0.1,
+        ... )
+        >>> print(rule)
+        grab(X): ball(X) -> 0.9: inhand(X) | 0.1: noise
 
     Attributes:
         action: The action with variables, e.g. ``closeHandAround(X)``.
@@ -264,7 +277,14 @@ def default_rule(action: Atom | str, noise: float = DEFAULT_NOISE) -> NIDRule:
         noise: Noise probability.
     """
     a = parse_atom(action)
-    return NIDRule(a, (), ((),), (1.0 - noise,), noise, default=True)
+    return NIDRule(
+        action=a,
+        context=(),
+        outcomes=((),),
+        probabilities=(1.0 - noise,),
+        noise=noise,
+        default=True,
+    )
 
 
 class RuleSet:
@@ -276,6 +296,9 @@ class RuleSet:
         defaults: Default rules per action name; actions without one get
             :func:`default_rule` with :data:`DEFAULT_NOISE` when first met.
         p_min: Probability the noise outcome gives to a particular next state.
+
+    Raises:
+        InputDataError: If ``p_min`` is not in ``(0, 1)``.
     """
 
     def __init__(
@@ -285,7 +308,7 @@ class RuleSet:
         p_min: float = P_MIN,
     ) -> None:
         if not 0.0 < p_min < 1.0:
-            raise ValueError(f"RuleSet: p_min must be in (0, 1), got {p_min}")
+            raise InputDataError(f"RuleSet: p_min must be in (0, 1), got {p_min}")
         self.defaults: dict[str, NIDRule] = dict(defaults or {})
         self.rules: list[NIDRule] = []
         for r in rules:
@@ -441,7 +464,14 @@ def parse_rule(text: str, where: str = "") -> NIDRule:
         raise RelationalError(f"{at}outcome probabilities sum to {total:.6g}, not 1")
     probs = [p / total for p in probs]
     noise = max(0.0, 1.0 - sum(probs))
-    return NIDRule(action, context, tuple(outcomes), tuple(probs), noise, default)
+    return NIDRule(
+        action=action,
+        context=context,
+        outcomes=tuple(outcomes),
+        probabilities=tuple(probs),
+        noise=noise,
+        default=default,
+    )
 
 
 def parse_rules(text: str) -> RuleSet:

@@ -1,17 +1,15 @@
-"""Atoms, states, transitions and NID rules of torchsym.relational."""
+"""NID rules and rule sets (torchsym.relational.rules)."""
 
 import math
 
 import pytest
 import torch
 
+from torchsym.errors import InputDataError
 from torchsym.relational import (
-    Atom,
-    Literal,
     NIDRule,
     RelationalError,
     RuleSet,
-    Signature,
     apply_outcome,
     default_rule,
     format_rule,
@@ -22,40 +20,6 @@ from torchsym.relational import (
     parse_state,
     parse_transition,
 )
-
-
-def test_atom_and_literal_round_trip():
-    for text in ["on(b1,t2)", "inhand(X)", "empty()", "-inhand(Y)", "-on(X,Y)"]:
-        assert str(parse_literal(text)) == text
-    assert parse_atom("  on ( a , b ) ") == Atom("on", ("a", "b"))
-    assert parse_atom("empty") == Atom("empty", ())
-    assert parse_literal("¬p(a)") == Literal(Atom("p", ("a",)), False)
-
-
-@pytest.mark.parametrize("bad", ["on(a,", "on(a,,b)", "(a)", "on(a b)", "-on(a)"])
-def test_bad_atoms_are_relational_errors_with_location(bad):
-    with pytest.raises(RelationalError, match="transition 7, state"):
-        parse_transition(([bad], "a(x)", []), where="transition 7")
-
-
-def test_state_atoms_must_be_ground_and_action_too():
-    with pytest.raises(RelationalError, match="has a variable"):
-        parse_state(["on(X,b)"])
-    with pytest.raises(RelationalError, match="transition 2, action"):
-        parse_transition(([], "grab(X)", []), where="transition 2")
-    with pytest.raises(RelationalError, match="not one string"):
-        parse_state("on(a,b)")
-
-
-def test_signature_infer_and_check():
-    t0 = parse_transition((["on(a,b)"], "grab(a)", ["inhand(a)"]))
-    t1 = parse_transition((["on(a)"], "grab(a)", []))
-    with pytest.raises(RelationalError, match="transition 1, state"):
-        Signature.infer([t0, t1])
-    sig = Signature.infer([t0])
-    assert dict(sig.predicates) == {"on": 2, "inhand": 1}
-    with pytest.raises(RelationalError, match="unknown predicate 'box'"):
-        sig.check(parse_transition((["box(a)"], "grab(a)", [])), where="transition 3")
 
 
 def test_rule_format_parse_round_trip():
@@ -142,6 +106,43 @@ def test_overlapping_rules_give_the_default():
 
 def test_rule_validation():
     with pytest.raises(RelationalError, match="sum to"):
-        NIDRule(parse_atom("a(X)"), (), ((),), (0.5,), 0.0)
+        NIDRule(action=parse_atom("a(X)"), outcomes=((),), probabilities=(0.5,), noise=0.0)
     with pytest.raises(RelationalError, match="must be variables"):
-        NIDRule(parse_atom("a(b)"))
+        NIDRule(action=parse_atom("a(b)"))
+    with pytest.raises(RelationalError, match="distinct"):
+        NIDRule(action=parse_atom("a(X,X)"))
+    with pytest.raises(RelationalError, match="outcomes but"):
+        NIDRule(action=parse_atom("a(X)"), outcomes=((), ()), probabilities=(1.0,))
+    with pytest.raises(TypeError):
+        NIDRule(parse_atom("a(X)"))  # keyword-only
+
+
+def test_rule_is_keyword_only_and_built_like_parse_rule():
+    text = "grab(X): ball(X) -> 0.9: inhand(X) | 0.1: noise"
+    rule = NIDRule(
+        action=parse_atom("grab(X)"),
+        context=(parse_literal("ball(X)"),),
+        outcomes=((parse_literal("inhand(X)"),),),
+        probabilities=(0.9,),
+        noise=0.1,
+    )
+    parsed = parse_rule(text)
+    assert format_rule(rule) == text
+    assert (rule.action, rule.context, rule.outcomes) == (
+        parsed.action,
+        parsed.context,
+        parsed.outcomes,
+    )
+    assert rule.noise == pytest.approx(parsed.noise)
+    assert rule.complexity == 2
+    assert format_rule(rule.with_probabilities([0.5], 0.5)) == (
+        "grab(X): ball(X) -> 0.5: inhand(X) | 0.5: noise"
+    )
+
+
+def test_rule_set_p_min_must_be_a_probability():
+    for p_min in (0.0, 1.0, -1.0):
+        with pytest.raises(InputDataError, match="p_min"):
+            RuleSet(p_min=p_min)
+    with pytest.raises(ValueError, match="p_min"):
+        RuleSet(p_min=2.0)
