@@ -1,4 +1,7 @@
-"""PRADA planning time in a clean-up world, and the speed-up over a per-sequence Python loop.
+"""Timings of torchsym.relational: PRADA planning and NID rule learning.
+
+**Planning** (``--part planning``): PRADA planning time in a clean-up world, and the speed-up
+over a per-sequence Python loop.
 
 The world (built here; the simulated clean-up world lives elsewhere): boxes ``b1..bk`` and balls
 ``s1..sk`` on a table, a red tray ``t1`` for the boxes and a blue tray ``t2`` for the balls.
@@ -15,8 +18,16 @@ float64, and the time of the per-sequence Python loop (:func:`reference_rollout`
 algorithm one sequence at a time; run on ``--loop-samples`` sequences and scaled linearly to
 ``--samples``) with the ratio, measured side by side in one run.
 
-:func:`reference_rollout` is also the reference that ``tests/torchsym/test_prada.py`` checks the
-vectorised sampler against, on the same random draws.
+:func:`reference_rollout` is also the reference that ``tests/torchsym/relational/prada/`` checks
+the vectorised sampler against, on the same random draws.
+
+**Rule learning** (``--part learning``): the seconds :func:`~torchsym.relational.learn_rules`
+takes on ``--transitions`` transitions of a synthetic gripper world generated from 5 known NID
+rules over 3 actions (:data:`LEARNING_RULES`, :func:`gripper_transitions`; the world the tests of
+``tests/torchsym/relational/rule_learning/`` recover), and the total variation between the
+learned and the true next-state distributions on 400 held-out (state, action) pairs
+(:func:`~torchsym.relational.next_state_tv`, and :func:`strict_tv` with every explicit state
+separate).
 
 Run::
 
@@ -29,13 +40,14 @@ import argparse
 import math
 import os
 import platform
+import random
 import statistics
 import time
 from collections.abc import Callable, Mapping, Sequence
 
 import torch
 
-from torchsym.relational.atoms import Atom, parse_atom
+from torchsym.relational.atoms import Atom, Signature, State, Transition, parse_atom
 from torchsym.relational.prada import (
     PRADA,
     AtomCountReward,
@@ -45,7 +57,8 @@ from torchsym.relational.prada import (
     parse_belief,
     soften_noise,
 )
-from torchsym.relational.rules import RuleSet, parse_rules
+from torchsym.relational.rule_learning import learn_rules, next_state_tv
+from torchsym.relational.rules import RuleSet, apply_outcome, parse_rules
 
 CLEANUP_RULES = """
 # grab a ball lying free on the table
@@ -104,6 +117,101 @@ def cleanup_world(
         [f"inside({s},t2)" for s in balls] + [f"inside({b},t1)" for b in boxes]
     )
     return rules, belief, reward
+
+
+# --------------------------------------------------------------------------- learning world
+
+LEARNING_RULES = """
+grab(X): block(X), on(X,Y), -inhand(Z) -> 0.9: inhand(X), -on(X,Y) | 0.05: no change | 0.05: noise
+
+grab(X): ball(X), on(X,Y), -inhand(Z) -> 0.3: inhand(X), -on(X,Y) | 0.65: no change | 0.05: noise
+
+puton(X): inhand(Y), -ball(X) -> 0.8: on(Y,X), -inhand(Y) | 0.15: no change | 0.05: noise
+
+puton(X): inhand(Y), ball(X) -> 0.3: on(Y,X), -inhand(Y) | 0.65: no change | 0.05: noise
+
+knock(X): on(X,Y), table(Z) -> 0.7: on(X,Z), -on(X,Y) | 0.25: no change | 0.05: noise
+
+grab(X) [default]: true -> 0.95: no change | 0.05: noise
+
+puton(X) [default]: true -> 0.95: no change | 0.05: noise
+
+knock(X) [default]: true -> 0.95: no change | 0.05: noise
+"""
+"""The true dynamics of the synthetic gripper world the rule learner is tested on."""
+
+LEARNING_TRUTH = parse_rules(LEARNING_RULES)
+LEARNING_SIGNATURE = Signature(
+    predicates={"table": 1, "block": 1, "ball": 1, "on": 2, "inhand": 1},
+    actions={"grab": 1, "puton": 1, "knock": 1},
+)
+
+
+def random_pair(rng: random.Random, n: int = 5) -> tuple[State, Atom]:
+    """A random state (objects on the table or stacked, maybe one in the hand) and action."""
+    objs = [f"o{i}" for i in range(1, n + 1)]
+    atoms = {Atom("table", ("t",))}
+    for o in objs:
+        atoms.add(Atom(rng.choice(["block", "ball"]), (o,)))
+    placed = ["t"]
+    held = rng.choice(objs) if rng.random() < 0.5 else None
+    for o in rng.sample(objs, len(objs)):
+        if o == held:
+            atoms.add(Atom("inhand", (o,)))
+            continue
+        atoms.add(Atom("on", (o, "t" if rng.random() < 0.4 else rng.choice(placed))))
+        placed.append(o)
+    action = Atom(rng.choice(["grab", "puton", "knock"]), (rng.choice(["t", *objs]),))
+    return frozenset(atoms), action
+
+
+def sample_next(rng: random.Random, s: State, a: Atom) -> State:
+    """Sample from the true rules; noise moves a random object onto another one (a change that
+    no explicit outcome of the applying rule predicts)."""
+    rule, sigma = LEARNING_TRUTH.select(s, a)
+    outs = [apply_outcome(s, o, sigma) for o in rule.outcomes]
+    u = rng.random()
+    for s2, p in zip(outs, rule.probabilities, strict=True):
+        if u < p:
+            return s2
+        u -= p
+    objs = sorted({x for atom in s for x in atom.args} - {"t"})
+    while True:
+        o = rng.choice(objs)
+        base = rng.choice([x for x in ["t", *objs] if x != o])
+        keep = {x for x in s if not (x.predicate in ("on", "inhand") and x.args[0] == o)}
+        s2 = frozenset(keep | {Atom("on", (o, base))})
+        if s2 not in outs:
+            return s2
+
+
+def gripper_transitions(n: int, seed: int) -> list[Transition]:
+    """``n`` transitions of the gripper world from random (state, action) pairs."""
+    rng = random.Random(seed)
+    out = []
+    for _ in range(n):
+        s, a = random_pair(rng)
+        out.append(Transition(s, a, sample_next(rng, s, a)))
+    return out
+
+
+def strict_tv(p: Mapping[State | None, float], q: Mapping[State | None, float]) -> float:
+    """TV with the noise outcome as one more atom and every explicit state distinct."""
+    return 0.5 * sum(abs(p.get(k, 0.0) - q.get(k, 0.0)) for k in set(p) | set(q))
+
+
+def held_out_tv(
+    learned: RuleSet, pairs: int = 400, seed: int = 12345
+) -> tuple[list[float], list[float]]:
+    """:func:`next_state_tv` and :func:`strict_tv` of learned rules on held-out pairs."""
+    rng = random.Random(seed)
+    tvs, strict = [], []
+    for _ in range(pairs):
+        s, a = random_pair(rng)
+        truth, model = LEARNING_TRUTH.distribution(s, a), learned.distribution(s, a)
+        tvs.append(next_state_tv(truth, model))
+        strict.append(strict_tv(truth, model))
+    return tvs, strict
 
 
 # --------------------------------------------------------------------------- reference
@@ -238,27 +346,13 @@ def _time(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--boxes", type=int, default=3)
-    ap.add_argument("--balls", type=int, default=3)
-    ap.add_argument("--samples", type=int, default=3000)
-    ap.add_argument("--horizon", type=int, default=5)
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--loop-samples", type=int, default=100)
-    ap.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
-    ap.add_argument("--device", default="cpu")
-    args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-
+def bench_planning(args: argparse.Namespace) -> None:
+    """Seconds per plan, float32 and float64, and the per-sequence loop for comparison."""
     rules, belief, reward = cleanup_world(args.boxes, args.balls)
     objects = sorted({o for a in belief for o in parse_atom(a).args})
     actions = ground_actions(rules, objects)
     ground = ground_rules(rules, objects, actions)
-    print(
-        f"PRADA clean-up benchmark: torch {torch.__version__}, {platform.machine()}, "
-        f"{args.threads} thread(s), {os.cpu_count()} CPUs, device {args.device}"
-    )
+    print(f"PRADA clean-up benchmark: device {args.device}")
     print(f"objects ({len(objects)}): {' '.join(objects)}")
     print(f"ground actions: {len(actions)}, NID rules: {len(rules)} (+ defaults)")
     print(f"ground rules: {len(ground)}")
@@ -303,6 +397,58 @@ def main() -> None:
         f"{args.samples}: {loop:.2f} s per plan"
     )
     print(f"speed-up of the vectorised planner (float32) over the loop: {loop / vec:.0f}x")
+
+
+def bench_learning(args: argparse.Namespace) -> None:
+    """Seconds of :func:`learn_rules` on the gripper world and the held-out total variation."""
+    data = gripper_transitions(args.transitions, seed=args.seed)
+    print(
+        f"rule learning benchmark: {len(data)} transitions of the gripper world "
+        f"({len(LEARNING_TRUTH)} true rules), seed {args.seed}"
+    )
+    times = []
+    for _ in range(args.learn_repeats):
+        t0 = time.perf_counter()
+        learned = learn_rules(data, signature=LEARNING_SIGNATURE, seed=args.seed)
+        times.append(time.perf_counter() - t0)
+    print(
+        f"seconds to learn (median of {args.learn_repeats}): {statistics.median(times):.2f}; "
+        f"{len(learned)} rules"
+    )
+    tvs, strict = held_out_tv(learned)
+    tv = torch.tensor(tvs)
+    print(
+        f"TV over {len(tvs)} held-out pairs: mean {tv.mean():.4f}, max {tv.max():.4f}, "
+        f"within 0.1: {(tv <= 0.1).float().mean():.3f}; strict mean "
+        f"{sum(strict) / len(strict):.4f}, max {max(strict):.4f}"
+    )
+    print(learned.text())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--part", choices=["all", "planning", "learning"], default="all")
+    ap.add_argument("--boxes", type=int, default=3)
+    ap.add_argument("--balls", type=int, default=3)
+    ap.add_argument("--samples", type=int, default=3000)
+    ap.add_argument("--horizon", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--loop-samples", type=int, default=100)
+    ap.add_argument("--transitions", type=int, default=500, help="rule learning data")
+    ap.add_argument("--learn-repeats", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the rule learning data")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    ap.add_argument("--device", default="cpu")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    print(
+        f"torch {torch.__version__}, {platform.machine()}, {args.threads} thread(s), "
+        f"{os.cpu_count()} CPUs"
+    )
+    if args.part in ("all", "planning"):
+        bench_planning(args)
+    if args.part in ("all", "learning"):
+        bench_learning(args)
 
 
 if __name__ == "__main__":
