@@ -1,10 +1,19 @@
-"""The relational level: atoms, symbolic states, NID rules, rule learning and PRADA planning.
+"""The relational level: atoms and states, NID rules, rule learning and PRADA planning.
 
-Ground atoms are written ``pred(a,b)``; a state is the set of true atoms (closed world); an
-action is a ground atom like ``closeHandAround(b1)`` (:mod:`~torchsym.relational.atoms`).
-:mod:`~torchsym.relational.rules` holds noisy indeterministic deictic (NID) rules;
-:mod:`~torchsym.relational.rule_learning` learns them from transitions (:func:`learn_rules`);
-:mod:`~torchsym.relational.prada` plans with them (PRADA).
+The base types, in the order they build on each other:
+
+- **Atoms and states** (:mod:`~torchsym.relational.atoms`): ground atoms are written
+  ``pred(a,b)`` (:class:`Atom`, :class:`Literal`); a :data:`State` is the frozenset of true atoms
+  (closed world); an action is a ground atom like ``closeHandAround(b1)``; a
+  :class:`Transition` is one experienced ``(state, action, next_state)``; a :class:`Signature`
+  names the predicates and actions of a domain. Malformed input is a :class:`RelationalError`.
+- **NID rules** (:mod:`~torchsym.relational.rules`): noisy indeterministic deictic rules
+  (:class:`NIDRule`) and a :class:`RuleSet` with one default rule per action.
+- **Rule learning** (:mod:`~torchsym.relational.rule_learning`): :func:`learn_rules` learns a
+  rule set from transitions by Pasula et al.'s greedy search.
+- **PRADA** (:mod:`~torchsym.relational.prada`): :class:`PRADA` plans with a rule set from a
+  belief (a probability per ground atom) and returns an :class:`ActionPlan`; rewards follow the
+  :class:`Reward` protocol.
 """
 
 from torchsym.relational.atoms import (
@@ -21,27 +30,29 @@ from torchsym.relational.atoms import (
     parse_state,
     parse_transition,
 )
-from torchsym.relational.rule_learning import (
-    OPERATORS,
-    OutcomeFit,
-    fit_outcome_probabilities,
-    learn_rules,
-    next_state_tv,
-    rule_set_score,
-)
 from torchsym.relational.prada import (
     PRADA,
+    ActionPlan,
     AtomCountReward,
     AtomIndex,
+    Belief,
     GroundRule,
     PatternReward,
-    Plan,
     Reward,
     Rollout,
     ground_actions,
     ground_rules,
     parse_belief,
     soften_noise,
+)
+from torchsym.relational.rule_learning import (
+    OPERATORS,
+    Operator,
+    OutcomeFit,
+    fit_outcome_probabilities,
+    learn_rules,
+    next_state_tv,
+    rule_set_score,
 )
 from torchsym.relational.rules import (
     P_MIN,
@@ -58,15 +69,17 @@ __all__ = [
     "OPERATORS",
     "PRADA",
     "P_MIN",
+    "ActionPlan",
     "Atom",
     "AtomCountReward",
     "AtomIndex",
+    "Belief",
     "GroundRule",
     "Literal",
     "NIDRule",
+    "Operator",
     "OutcomeFit",
     "PatternReward",
-    "Plan",
     "RelationalError",
     "Reward",
     "Rollout",
