@@ -1,0 +1,200 @@
+"""The one learner: ask / tell / skip, a first positive by tell, and R runs as a batch."""
+
+import pytest
+import torch
+
+from torchsym.active import (
+    Learner,
+    NoPositiveError,
+    OracleTeacher,
+    SituationBank,
+    classification_rate,
+    first_positive,
+)
+from torchsym.errors import InputDataError, NotFittedError, TorchsymError, UnknownStrategyError
+from torchsym.symbols import Symbol, symbol_data, symbol_spec
+
+FAST = {"iterations": 30, "warm_iterations": 20}
+
+
+@pytest.fixture(scope="module")
+def close_data():
+    return symbol_data("close", 300, 200, seed=4)
+
+
+def _symbol(name="close"):
+    return symbol_spec(name).symbol(**FAST)
+
+
+def _single(data, strategy, seed, candidates=20, references=25):
+    """One run as a plain single learner: seed ``seed``, bank labels as the teacher."""
+    symbol = _symbol(data.symbol)
+    bank = SituationBank(data.X_bank, candidates=candidates, references=references)
+    learner = Learner(symbol, strategy, bank, seed=seed)
+    first = bank.first_positive(learner.generator, data.y_bank)
+    learner.tell(learner.show(bank.offer(first)), data.y_bank[first])
+    return learner
+
+
+@pytest.mark.parametrize("strategy", ["random", "local", "global"])
+def test_a_batch_of_runs_makes_the_choices_of_single_learners_with_the_same_seeds(
+    close_data, strategy
+):
+    runs, queries, seed = 3, 5, 11
+    symbol = _symbol()
+    bank = SituationBank(close_data.X_bank, runs=runs, candidates=20, references=25)
+    batched = Learner(symbol, strategy, bank, seed=seed)
+    first = bank.first_positive(batched.generator, close_data.y_bank)
+    batched.tell(batched.show(bank.offer(first)), close_data.y_bank[first])
+    singles = [_single(close_data, strategy, seed + r) for r in range(runs)]
+    assert first.tolist() == [int(s.history[0].index) for s in singles]
+    for _ in range(queries):
+        p = batched.ask()
+        batched.tell(p, close_data.y_bank[p.index])
+        chosen = []
+        for s in singles:
+            q = s.ask()
+            s.tell(q, close_data.y_bank[q.index])
+            chosen.append(int(q.index))
+        assert p.index.tolist() == chosen
+    rates = classification_rate(batched.model, close_data.X_test, close_data.y_test)
+    single_rates = torch.stack(
+        [classification_rate(s.model, close_data.X_test, close_data.y_test) for s in singles]
+    )
+    torch.testing.assert_close(rates, single_rates, rtol=0, atol=1e-12)
+    for r, s in enumerate(singles):
+        torch.testing.assert_close(batched.X[r], s.X, rtol=0, atol=0)
+
+
+def test_the_constructor_fits_nothing(close_data):
+    symbol = _symbol()
+    bank = SituationBank(close_data.X_bank, candidates=10)
+    learner = Learner(symbol, "local", bank, seed=0)
+    assert not symbol.classifier.fitted and learner.labels == 0
+    with pytest.raises(NotFittedError, match="no label yet"):
+        learner.ask()
+
+
+def test_ask_tell_skip_protocol(close_data):
+    learner = _single(close_data, "global", seed=1)
+    p = learner.ask()
+    with pytest.raises(TorchsymError, match="has not been answered"):
+        learner.ask()
+    with pytest.raises(InputDataError, match="label has shape"):
+        learner.tell(p, torch.tensor([True, False]))
+    learner.skip(p)
+    assert not bool(learner.source.available[p.index])
+    with pytest.raises(TorchsymError, match="not the one asked last"):
+        learner.tell(p, True)
+    q = learner.ask()
+    assert int(q.index) != int(p.index)
+    rec = learner.tell(q, False)
+    assert rec.proposal is q and learner.labels == 2 and learner.y.tolist() == [1.0, 0.0]
+    # the belief was the model's before the answer, the score the acquisition value
+    assert 0.0 <= float(q.belief) <= 1.0 and float(q.score) >= 0.0
+
+
+def test_step_is_ask_label_tell(close_data):
+    teacher = OracleTeacher("close")
+    from torchsym.symbols import situations
+
+    from scenegen.samplers import sample_scenes
+
+    pool = situations(sample_scenes("close", 120, seed=3))
+
+    def make():
+        sym = _symbol()
+        bank = SituationBank(sym.features(pool), pool, candidates=15)
+        learner = Learner(sym, "local", bank, seed=5)
+        first_positive(learner, teacher)
+        return learner
+
+    a, b = make(), make()
+    recs = a.run(teacher, 3)
+    for rec in recs:
+        p = b.ask()
+        assert int(p.index) == int(rec.index)
+        b.tell(p, teacher.label(p.situation))
+    torch.testing.assert_close(a.X, b.X, rtol=0, atol=0)
+    assert [bool(r.label) for r in recs] == [bool(r.label) for r in b.history[1:]]
+
+
+def test_first_positive_skips_the_noes_without_learning_them(close_data):
+    from scenegen.samplers import sample_scenes
+    from torchsym.symbols import situations
+
+    pool = situations(sample_scenes("close", 60, seed=8))
+    sym = _symbol()
+    bank = SituationBank(sym.features(pool), pool, candidates=10)
+    learner = Learner(sym, "random", bank, seed=0)
+    rec = first_positive(learner, OracleTeacher("close"))
+    assert bool(rec.label) and learner.labels == 1
+    assert int(bank.available.sum()) == len(pool) - 1
+
+    class No:
+        def label(self, situation):
+            return False
+
+    other = Learner(_symbol(), "random", SituationBank(sym.features(pool), pool), seed=0)
+    with pytest.raises(NoPositiveError, match="said no to all 60"):
+        first_positive(other, No())
+
+
+def test_bad_arguments_raise_the_package_errors(close_data):
+    bank = SituationBank(close_data.X_bank)
+    with pytest.raises(UnknownStrategyError, match="unknown strategy"):
+        Learner(_symbol(), "best", bank)
+    with pytest.raises(InputDataError, match="2 seeds for 3 runs"):
+        Learner(_symbol(), "local", SituationBank(close_data.X_bank, runs=3), seed=[1, 2])
+    with pytest.raises(InputDataError, match="N x d"):
+        SituationBank(close_data.X_bank[0])
+
+
+def test_symbol_and_strategy_errors_are_one_family():
+    from torchsym.errors import UnknownSymbolError
+
+    with pytest.raises(UnknownSymbolError) as e:
+        symbol_spec("left_of")
+    assert isinstance(e.value, KeyError) and "registered" in str(e.value)
+    assert isinstance(Symbol, type)
+
+
+# ------------------------------------------------------------ ported from test_learning.py
+def _upright_learner(pool, seed):
+    from torchsym.models.gp_classifier import GPSymbolClassifier
+    from torchsym.symbols import feature_map
+
+    fmap = feature_map("unary")
+    sym = Symbol("upright", 1, fmap, GPSymbolClassifier(iterations=60))
+    learner = Learner(sym, "local", SituationBank(fmap(pool), pool), seed=seed)
+    return learner
+
+
+def test_a_learner_over_a_bank_is_reproducible():
+    from scenegen.samplers import sample_scenes
+    from torchsym.symbols import situations
+
+    pool = situations(sample_scenes("close", 300, seed=1))
+    teacher = OracleTeacher("close")
+    runs = []
+    for _ in range(2):
+        sym = _symbol()
+        learner = Learner(sym, "local", SituationBank(sym.features(pool), pool), seed=5)
+        first_positive(learner, teacher)
+        runs.append([int(r.index) for r in learner.run(teacher, 4)])
+    assert runs[0] == runs[1]
+
+
+def test_active_learning_learns_upright():
+    from scenegen.samplers import sample_scenes
+    from torchsym.symbols import labelled, situations
+
+    pool = situations(sample_scenes("upright", 400, seed=1))
+    X, y = labelled("upright", 400, seed=2)
+    teacher = OracleTeacher("upright")
+    learner = _upright_learner(pool, seed=0)
+    first_positive(learner, teacher)
+    before = float(classification_rate(learner.model, X, y))
+    learner.run(teacher, 15)
+    after = float(classification_rate(learner.model, X, y))
+    assert after > 0.8 and after > before, (before, after)
