@@ -17,17 +17,26 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from scenegen.cli import OneLineParser, whole_number
+
+if TYPE_CHECKING:
+    from torch import Tensor
+
+    from torchsym.active import Query, Teacher
+    from torchsym.symbols import Symbol
 
 __all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
     from torchsym import __version__
-    from torchsym.symbols.calibration import CALIBRATION_SEED
-    from torchsym.symbols.data import SYMBOL_FEATURES
+    from torchsym.acquisition import STRATEGIES
+    from torchsym.seeds import CALIBRATION_SEED
+    from torchsym.symbols.registry import SYMBOLS
+
+    symbols = sorted(SYMBOLS)
 
     p = OneLineParser(
         prog="torchsym", description="Active learning of grounded relational symbols."
@@ -40,8 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--symbols", default=None, help="comma-separated (default: all)")
     s.add_argument("--json", action="store_true", help="one JSON list of atoms per line")
     lp = sub.add_parser("learn", help="learn a symbol with the simulated teacher (the main job)")
-    lp.add_argument("symbol", choices=sorted(SYMBOL_FEATURES))
-    lp.add_argument("--strategy", choices=["global", "local", "random"], default="global")
+    lp.add_argument("symbol", choices=symbols)
+    lp.add_argument("--strategy", choices=sorted(STRATEGIES), default="global")
     lp.add_argument("--queries", type=_count, default=20, help="queries after the first example")
     lp.add_argument("--seed", type=int, default=0)
     lp.add_argument("--pool", type=_count, default=2000, help="situations in the bank")
@@ -64,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
         help="comma-separated: default upright,on,close (on,close with --robot: the hand "
         "cannot grasp the thin and large boxes that upright scenes hold)",
     )
-    ep.add_argument("--strategies", default="random,local,global", help="comma-separated")
+    ep.add_argument("--strategies", default=",".join(STRATEGIES), help="comma-separated")
     ep.add_argument("--runs", type=_count, default=None, help="default 1000 (3 with --robot)")
     ep.add_argument("--queries", type=_count, default=20)
     ep.add_argument("--test", type=_count, default=5000, help="test situations per symbol")
@@ -82,14 +91,14 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
     cp = sub.add_parser("calibrate", help="a symbol's kernel hyperparameters, by type-II ML")
-    cp.add_argument("symbol", choices=sorted(SYMBOL_FEATURES))
+    cp.add_argument("symbol", choices=symbols)
     cp.add_argument("-n", type=whole_number(2), default=400, help="calibration set size")
     cp.add_argument("--seed", type=int, default=CALIBRATION_SEED)
     cp.add_argument("--iterations", type=_count, default=300, help="Adam steps")
     tp = sub.add_parser("teach", help="teach a symbol yourself: answer the robot's questions")
-    tp.add_argument("symbol", choices=sorted(SYMBOL_FEATURES))
+    tp.add_argument("symbol", choices=symbols)
     tp.add_argument("--teacher", choices=["web", "terminal"], default="web")
-    tp.add_argument("--strategy", choices=["global", "local", "random"], default="global")
+    tp.add_argument("--strategy", choices=sorted(STRATEGIES), default="global")
     tp.add_argument("--queries", type=_count, default=20, help="labels after the first example")
     tp.add_argument("--session", default=None, help="session file (default SYMBOL-session.jsonl)")
     tp.add_argument("--resume", action="store_true", help="continue the session file")
@@ -131,12 +140,14 @@ _count = whole_number(1)
 def _cmd_experiment(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from torchsym.symbols.data import SYMBOL_FEATURES
-    from torchsym.experiments.simulated import run_experiment
+    from torchsym.acquisition import STRATEGIES
+    from torchsym.experiments import run_experiment, run_robot_experiment
+    from torchsym.symbols.registry import SYMBOLS
 
     names = a.symbols or ("on,close" if a.robot else "upright,on,close")
-    symbols = _names(names, sorted(SYMBOL_FEATURES), "--symbols")
-    strategies = _names(a.strategies, ["random", "local", "global"], "--strategies")
+    oracles = sorted(n for n, spec in SYMBOLS.items() if spec.has_oracle)
+    symbols = _names(names, oracles, "--symbols")
+    strategies = _names(a.strategies, list(STRATEGIES), "--strategies")
     if symbols is None or strategies is None:
         return 2
     bars: list[tqdm] = []  # made at the first query, after the arguments are checked
@@ -152,8 +163,6 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
 
     try:
         if a.robot:
-            from torchsym.experiments.simulated import run_robot_experiment
-
             _one_thread()
 
             out = run_robot_experiment(
@@ -204,9 +213,8 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 def _cmd_learn(a: argparse.Namespace) -> int:
     import time
 
-    from torchsym.symbols.data import learning_setup
-    from torchsym.active.learner import ActiveLearner, classification_rate
-    from torchsym.active.teachers import OracleTeacher
+    from torchsym.active import Learner, OracleTeacher, SituationBank, first_positive
+    from torchsym.active import classification_rate, learning_setup
 
     out = a.output or f"{a.symbol}.pt"
     t0 = time.perf_counter()
@@ -221,13 +229,18 @@ def _cmd_learn(a: argparse.Namespace) -> int:
     if a.robot:
         _one_thread()
         return _learn_with_robot(a, symbol, teacher, X_test, y_test, out, t0)
-    learner = ActiveLearner(symbol, a.strategy, pool, teacher, ref, a.candidates, seed=a.seed)
+    bank = SituationBank(symbol.features(pool), pool, candidates=a.candidates)
+    learner = Learner(symbol, a.strategy, bank, seed=a.seed, reference=ref)
+    first = first_positive(learner, teacher)
     return _query_loop(
         a,
-        learner.step,
+        lambda: learner.step(teacher),
         lambda: float(classification_rate(learner.model, X_test, y_test)),
-        f"{_atom(a.symbol, learner.history[0].situation)} (initial example)",
-        lambda rec: (_atom(a.symbol, rec.situation), f"  belief {rec.belief:.2f}"),
+        f"{_atom(a.symbol, first.situation)} (initial example)",
+        lambda rec: (
+            _atom(a.symbol, rec.situation),
+            f"  belief {float(rec.proposal.belief):.2f}",
+        ),
         symbol,
         out,
         t0,
@@ -236,11 +249,11 @@ def _cmd_learn(a: argparse.Namespace) -> int:
 
 def _query_loop(
     a: argparse.Namespace,
-    step: Callable[[], Any],
+    step: Callable[[], Query],
     rate: Callable[[], float],
     first: str,
-    describe: Callable[[Any], tuple[str, str]],
-    symbol: Any,
+    describe: Callable[[Query], tuple[str, str]],
+    symbol: Symbol,
     out: str,
     t0: float,
 ) -> int:
@@ -271,36 +284,43 @@ def _query_loop(
 
 def _learn_with_robot(
     a: argparse.Namespace,
-    symbol: Any,
-    teacher: Any,
-    X_test: Any,
-    y_test: Any,
+    symbol: Symbol,
+    teacher: Teacher,
+    X_test: Tensor,
+    y_test: Tensor,
     out: str,
     t0: float,
 ) -> int:
     """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
-    from torchsym.active.learner import classification_rate
-    from torchsym.active.robot import RobotLearner
+    from torchsym.active import Learner, RobotSource, classification_rate, first_positive
 
-    learner = RobotLearner(
-        symbol,
-        a.strategy,
-        teacher,
+    source = RobotSource(
+        a.symbol,
+        symbol.features,
         candidates=min(a.candidates, 30),
         seed=a.seed,
         keep_faces=a.keep_faces,
     )
+    learner = Learner(symbol, a.strategy, source, seed=a.seed)
+    first_positive(learner, teacher)
+
+    def describe(rec: Query) -> tuple[str, str]:
+        b = rec.build
+        if b is None:
+            return _atom(a.symbol, rec.situation), ""
+        return (
+            f"{_atom(a.symbol, b.planned)} built in {b.operations} operations "
+            f"({b.failed_operations} failed, {b.seconds:.1f} s), "
+            f"feature error {b.feature_error:.3f}",
+            "",
+        )
+
     return _query_loop(
         a,
-        learner.step,
+        lambda: learner.step(teacher),
         lambda: float(classification_rate(symbol.classifier, X_test, y_test)),
-        f"{learner.scene.query.atom()} (initial example, on the table)",
-        lambda rec: (
-            f"{_atom(a.symbol, rec.planned)} built in {rec.operations} operations "
-            f"({rec.failed_operations} failed, {rec.seconds:.1f} s), "
-            f"feature error {rec.feature_error:.3f}",
-            "",
-        ),
+        f"{source.scene.query.atom()} (initial example, on the table)",  # type: ignore[union-attr]
+        describe,
         symbol,
         out,
         t0,
@@ -344,8 +364,8 @@ def _cmd_teach(a: argparse.Namespace) -> int:
     if a.port > 65535:
         raise ValueError(f"--port: must be at most 65535, got {a.port}")
     config = TeachingConfig(
-        a.symbol, a.strategy, a.queries, a.seed, a.pool, a.candidates, a.reference, a.test,
-        a.demo, a.robot,
+        symbol=a.symbol, strategy=a.strategy, queries=a.queries, seed=a.seed, pool=a.pool,
+        candidates=a.candidates, reference=a.reference, test=a.test, demo=a.demo, robot=a.robot,
     )  # fmt: skip
     path = a.session or f"{a.symbol}-session.jsonl"
     config, previous = open_session(path, config, a.resume)
@@ -365,12 +385,12 @@ def _cmd_teach(a: argparse.Namespace) -> int:
 
 def _cmd_state(a: argparse.Namespace) -> int:
     from scenegen.io import iter_scenes
-    from scenegen.oracles import ORACLES
-    from torchsym.symbols.state import oracle_state
+    from torchsym.symbols import SYMBOLS, symbolic_state
 
     symbols = None
     if a.symbols:
-        symbols = _names(a.symbols, sorted(ORACLES), "--symbols", "no oracle for")
+        oracles = sorted(n for n, spec in SYMBOLS.items() if spec.has_oracle)
+        symbols = _names(a.symbols, oracles, "--symbols", "no oracle for")
         if symbols is None:
             return 2
     found = False
@@ -378,7 +398,7 @@ def _cmd_state(a: argparse.Namespace) -> int:
         if a.index is not None and i != a.index:
             continue
         found = True
-        atoms = sorted(oracle_state(scene, symbols))
+        atoms = sorted(symbolic_state(scene, symbols))
         print(json.dumps(atoms) if a.json else f"{i}: {' '.join(atoms)}")
     if a.index is not None and not found:
         print(f"torchsym: error: --index {a.index}: no such scene in {a.file}", file=sys.stderr)
@@ -444,6 +464,7 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``torchsym`` command line; returns the exit status."""
     from scenegen.scene import SceneFormatError
+    from torchsym.errors import TorchsymError
 
     a = _parser().parse_args(argv)
     try:
@@ -461,7 +482,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f"torchsym: error: no such file: {e.filename}", file=sys.stderr)
         return 2
-    except (ValueError, KeyError, OSError) as e:
+    except (TorchsymError, ValueError, KeyError, OSError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"torchsym {a.command}: error: {msg}", file=sys.stderr)
         return 2

@@ -1,13 +1,18 @@
-"""The active-learning loop: score a pool, ask the teacher about the best situation, refit.
+"""The learning loop: one ask/tell learner over any candidate source, for one run or a batch.
 
-:class:`ActiveLearner` follows the paper (sec. 3.2, 4.2): it starts from one situation where
-the symbol holds, then each :meth:`~ActiveLearner.step` draws fresh candidates from a large bank
-of physically feasible situations (pool-based active learning), scores them with the
-strategy's acquisition function, asks the teacher about the best one, adds the answer and
-refits the classifier. A queried situation leaves the pool. For a teacher who answers in
-their own time (a person, :mod:`torchsym.teach.session`), :meth:`~ActiveLearner.propose` chooses
-the next situation and :meth:`~ActiveLearner.tell` (or :meth:`~ActiveLearner.skip`) adds the
-answer: ``step()`` is exactly ``propose``, ``teacher.label``, ``tell``.
+:class:`Learner` follows the paper (sec. 3.2, 4.2). :meth:`~Learner.ask` draws fresh candidates
+from its :class:`~torchsym.active.base.CandidateSource`, scores them with the strategy's
+acquisition function and realises the best one (as it is from a bank; built and sensed by the
+robot); the teacher labels ``proposal.situation``; :meth:`~Learner.tell` adds the label with the
+proposal's features and refits the classifier (:meth:`~Learner.skip` passes). The constructor
+calls no teacher and fits nothing: the first positive example is a ``tell`` of a situation
+shown as it is (:meth:`~Learner.show`), e.g. the first one :func:`first_positive` finds.
+
+With a source of ``R`` runs (``SituationBank(..., runs=R)``) the same learner runs ``R``
+independent learners at once: one batched classifier (``batch_shape = (R,)``), one batched
+acquisition call per question, one random generator per run (seeded ``seeds[r]``). Run ``r``
+makes the same choices as a single learner with seed ``seeds[r]`` (``tests/torchsym/active``
+checks it); experiment 1 is this learner with ``R = 1000``.
 
 Strategies: ``"random"`` (the baseline), ``"local"`` (predictive entropy, eq. 4), ``"global"``
 (expected reduction of the integrated entropy over a reference set, eq. 2-3), or any callable
@@ -16,103 +21,31 @@ Strategies: ``"random"`` (the baseline), ``"local"`` (predictive entropy, eq. 4)
 
 from __future__ import annotations
 
-import dataclasses
 import logging
+import math
 from collections.abc import Callable, Sequence
 
 import torch
 from torch import Tensor
 
-from torchsym.acquisition.entropy import (
-    AcquisitionFunction,
-    GlobalEntropyReduction,
-    LocalEntropy,
-    RandomScore,
-)
-from torchsym.symbols.features import Situation
+from torchsym.acquisition import AcquisitionFunction, Strategy, check_strategy, make_acquisition
+from torchsym.active.base import CandidateSource, Generators, Offer, Proposal, Query, Teacher
+from torchsym.errors import InputDataError, NotFittedError, TorchsymError
+from torchsym.models import LatentPosterior
 from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.symbols.features import Situation
 from torchsym.symbols.symbol import Symbol
-from torchsym.active.teachers import Teacher
 
-__all__ = [
-    "STRATEGIES",
-    "ActiveLearner",
-    "Proposal",
-    "QueryRecord",
-    "classification_rate",
-    "make_acquisition",
-]
+__all__ = ["Learner", "NoPositiveError", "classification_rate", "first_positive"]
 
 logger = logging.getLogger(__name__)
 
-STRATEGIES = ("random", "local", "global")
+StrategyLike = Strategy | Callable[[LatentPosterior], AcquisitionFunction]
+"""A strategy's name, or ``model -> AcquisitionFunction``."""
 
 
-@dataclasses.dataclass(frozen=True)
-class QueryRecord:
-    """One answered query.
-
-    Attributes:
-        index: Index of the situation in the bank.
-        situation: The situation asked about.
-        label: The teacher's answer.
-        score: The acquisition value that selected it.
-        belief: The model's probability that the symbol holds, before the answer.
-    """
-
-    index: int
-    situation: Situation
-    label: bool
-    score: float
-    belief: float
-
-
-@dataclasses.dataclass(frozen=True)
-class Proposal:
-    """The situation the learner wants to ask about next (not yet answered).
-
-    Attributes:
-        index: Index of the situation in the bank.
-        situation: The situation.
-        score: Its acquisition value (for ``"global"``, the expected reduction of the
-            integrated entropy: how much the learner expects to learn).
-        belief: The model's probability that the symbol holds there.
-    """
-
-    index: int
-    situation: Situation
-    score: float
-    belief: float
-
-
-def make_acquisition(
-    strategy: str,
-    model: GPSymbolClassifier,
-    reference_X: Tensor | None = None,
-    generator: torch.Generator | None = None,
-    method: str = "closed_form",
-) -> AcquisitionFunction:
-    """The acquisition function of a named strategy.
-
-    Args:
-        strategy: ``"random"``, ``"local"`` or ``"global"``.
-        model: The current classifier.
-        reference_X: References for ``"global"``, ``K x d`` (or ``batch x K x d``).
-        generator: Random generator for ``"random"``.
-        method: The ``GlobalEntropyReduction`` method.
-
-    Raises:
-        ValueError: For an unknown strategy, or ``"global"`` without references.
-    """
-    if strategy == "random":
-        return RandomScore(model, generator=generator)
-    if strategy == "local":
-        return LocalEntropy(model)
-    if strategy == "global":
-        if reference_X is None:
-            raise ValueError("make_acquisition(): 'global' needs reference_X")
-        return GlobalEntropyReduction(model, reference_X, method=method)  # type: ignore[arg-type]
-    raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
+class NoPositiveError(TorchsymError, ValueError):
+    """No situation the source showed was said to be one where the symbol holds."""
 
 
 def classification_rate(model: GPSymbolClassifier, X: Tensor, y: Tensor) -> Tensor:
@@ -130,103 +63,100 @@ def classification_rate(model: GPSymbolClassifier, X: Tensor, y: Tensor) -> Tens
     return right.to(X.dtype).mean(-1)
 
 
-class ActiveLearner:
-    """Learn one symbol by asking a teacher about chosen situations.
+class Learner:
+    """Learn one symbol by asking a teacher about chosen situations (ask / tell / skip).
 
     Args:
-        symbol: The symbol (its classifier is refitted after every answer).
+        symbol: The symbol (its classifier is refitted after every label).
         strategy: ``"random"``, ``"local"``, ``"global"`` or ``model -> AcquisitionFunction``.
-        pool: The bank of candidate situations (``N``), all of the symbol's arity.
-        teacher: Answers queries.
-        reference: Reference situations for ``"global"`` (``K`` of them); default: 200 drawn
-            from the bank.
-        candidates: Fresh candidates scored per query (drawn from what is left of the bank);
-            ``None`` scores the whole remaining bank.
-        initial: Bank index of a situation where the symbol holds; default: the first
-            situation (in a seeded random order) the teacher says yes to.
-        seed: Seeds the candidate draws, the random strategy and the default references.
+        source: Where candidates come from (:class:`~torchsym.active.bank.SituationBank`,
+            :class:`~torchsym.active.robot.RobotSource`); its ``batch_shape`` is the learner's.
+        seed: Seeds the random generator (candidate draws, the random strategy, default
+            references); for ``R`` runs one seed per run (an int ``s`` means ``s, s+1, ...``).
+        reference: References for ``"global"``: situations, or features ``K x d`` (shared) or
+            ``batch x K x d``; default: the source's (:meth:`CandidateSource.reference`).
         method: The ``GlobalEntropyReduction`` method (``"closed_form"``, ``"adf"``,
             ``"refit"``).
 
     Raises:
-        ValueError: For an empty pool, an unknown strategy, or no positive situation found.
+        UnknownStrategyError: For an unknown strategy name.
+        InputDataError: For seeds that do not match the source's runs.
     """
 
     def __init__(
         self,
         symbol: Symbol,
-        strategy: str | Callable[[GPSymbolClassifier], AcquisitionFunction],
-        pool: Sequence[Situation],
-        teacher: Teacher,
-        reference: Sequence[Situation] | None = None,
-        candidates: int | None = 200,
-        initial: int | None = None,
-        seed: int = 0,
+        strategy: StrategyLike,
+        source: CandidateSource,
+        *,
+        seed: int | Sequence[int] = 0,
+        reference: Sequence[Situation] | Tensor | None = None,
         method: str = "closed_form",
     ) -> None:
-        if len(pool) == 0:
-            raise ValueError("ActiveLearner: the pool is empty")
-        if isinstance(strategy, str) and strategy not in STRATEGIES:
-            raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
+        if isinstance(strategy, str):
+            strategy = check_strategy(strategy)
         self.symbol = symbol
         self.strategy = strategy
-        self.pool = list(pool)
-        self.teacher = teacher
-        self.candidates = candidates
+        self.source = source
         self.method = method
-        self.generator = torch.Generator().manual_seed(seed)
-        self.X_pool = symbol.features(self.pool)  # N x d, once
-        self.available = torch.ones(len(self.pool), dtype=torch.bool)
+        self.batch_shape = torch.Size(source.batch_shape)
+        if len(self.batch_shape) > 1:
+            raise InputDataError(f"Learner: batch shape must be () or (R,), got {self.batch_shape}")
+        self.seeds = self._seeds(seed)
+        gens = [torch.Generator().manual_seed(s) for s in self.seeds]
+        self.generator: Generators = gens if self.batch_shape else gens[0]
         if reference is None:
-            k = min(200, len(self.pool))
-            idx = torch.randperm(len(self.pool), generator=self.generator)[:k]
-            self.X_ref = self.X_pool[idx]
+            self.X_ref = source.reference(self.generator, needed=strategy == "global")
+        elif isinstance(reference, Tensor):
+            self.X_ref = reference
         else:
             self.X_ref = symbol.features(list(reference))
-        self.history: list[QueryRecord] = []
+        self.history: list[Query] = []
+        self.proposals = 0
+        self._pending: Proposal | None = None
         self._X: list[Tensor] = []
-        self._y: list[float] = []
-        first = self._find_initial() if initial is None else initial
-        self._add(first, True, float("nan"), float("nan"))
+        self._y: list[Tensor] = []
+
+    def _seeds(self, seed: int | Sequence[int]) -> list[int]:
+        if not self.batch_shape:
+            if not isinstance(seed, int):
+                raise InputDataError(f"Learner: one run takes one seed, got {seed!r}")
+            return [seed]
+        runs = self.batch_shape[0]
+        seeds = [seed + r for r in range(runs)] if isinstance(seed, int) else list(seed)
+        if len(seeds) != runs:
+            raise InputDataError(f"Learner: {len(seeds)} seeds for {runs} runs")
+        return seeds
 
     # --------------------------------------------------------------------- state
     @property
     def X(self) -> Tensor:  # noqa: N802 - the shape glossary's X
-        """Labelled features so far, ``n x d``."""
-        return torch.stack(self._X)
+        """Labelled features so far, ``batch x n x d``."""
+        if not self._X:
+            raise NotFittedError("Learner: no label yet")
+        return torch.stack(self._X, dim=-2)
 
     @property
     def y(self) -> Tensor:
-        """Labels so far, ``n``."""
-        return torch.tensor(self._y, dtype=self.X_pool.dtype)
+        """Labels so far, ``batch x n`` (0.0 or 1.0)."""
+        if not self._y:
+            raise NotFittedError("Learner: no label yet")
+        return torch.stack(self._y, dim=-1)
+
+    @property
+    def labels(self) -> int:
+        """``n``: labels told so far."""
+        return len(self._y)
 
     @property
     def model(self) -> GPSymbolClassifier:
-        """The current classifier."""
+        """The current classifier (the symbol's)."""
         return self.symbol.classifier
 
-    def _find_initial(self) -> int:
-        order = torch.randperm(len(self.pool), generator=self.generator).tolist()
-        for asked, i in enumerate(order):
-            if asked >= 1000:
-                break
-            if self.teacher.label(self.pool[i]):
-                return i
-        raise ValueError(
-            f"ActiveLearner: the teacher said no to {min(len(order), 1000)} situations; "
-            "pass initial= (a situation where the symbol holds)"
-        )
-
-    def _add(self, index: int, label: bool, score: float, belief: float) -> QueryRecord:
-        if not self.available[index]:
-            raise ValueError(f"situation {index} of the pool was already asked about")
-        self.available[index] = False
-        self._X.append(self.X_pool[index])
-        self._y.append(1.0 if label else 0.0)
-        self.model.fit(self.X, self.y)
-        rec = QueryRecord(index, self.pool[index], bool(label), score, belief)
-        self.history.append(rec)
-        return rec
+    @property
+    def pending(self) -> Proposal | None:
+        """The proposal asked and not answered yet, if any."""
+        return self._pending
 
     def acquisition(self) -> AcquisitionFunction:
         """The acquisition function of the strategy on the current model."""
@@ -236,66 +166,125 @@ class ActiveLearner:
         return make_acquisition(s, self.model, self.X_ref, self.generator, self.method)
 
     # --------------------------------------------------------------------- the loop
-    def propose(self) -> Proposal:
-        """Score fresh candidates and choose the next situation to ask about.
+    def _propose(self, offer: Offer, score: Tensor) -> Proposal:
+        if self._y:
+            belief = self.model.predict_proba(offer.features.unsqueeze(-2)).squeeze(-1)
+        else:
+            belief = torch.full(self.batch_shape, math.nan, dtype=offer.features.dtype)
+        p = Proposal(number=self.proposals, offer=offer, score=score, belief=belief)
+        self.proposals += 1
+        self._pending = p
+        return p
 
-        Nothing is labelled: answer with :meth:`tell` (or :meth:`skip`). Each call draws fresh
-        candidates (advancing :attr:`generator`), so the same sequence of calls gives the same
-        questions. :meth:`step` is ``propose``, ask the teacher, ``tell``.
+    def _check_free(self, what: str) -> None:
+        if self._pending is not None:
+            raise TorchsymError(
+                f"Learner.{what}(): proposal {self._pending.number} has not been answered "
+                "(tell or skip it first)"
+            )
+
+    def ask(self) -> Proposal:
+        """Draw fresh candidates, score them and realise the best; nothing is learned.
+
+        Each call advances the generator(s), so the same sequence of calls gives the same
+        questions. Answer with :meth:`tell` or :meth:`skip` before the next ``ask``.
 
         Raises:
-            RuntimeError: If the pool is exhausted.
+            NotFittedError: Before the first label (:meth:`show` a first example).
+            PoolExhaustedError: If the source has nothing left.
         """
-        left = self.available.nonzero().squeeze(-1)
-        if len(left) == 0:
-            raise RuntimeError("ActiveLearner: every situation of the pool has been asked about")
-        if self.candidates is not None and len(left) > self.candidates:
-            pick = torch.randperm(len(left), generator=self.generator)[: self.candidates]
-            left = left[pick]
-        scores = self.acquisition()(self.X_pool[left])
-        best = int(torch.argmax(scores))
-        index = int(left[best])
-        belief = float(self.model.predict_proba(self.X_pool[index : index + 1])[0])
-        return Proposal(index, self.pool[index], float(scores[best]), belief)
+        self._check_free("ask")
+        if not self._y:
+            raise NotFittedError(
+                "Learner.ask(): no label yet; tell a first example (Learner.show, "
+                "first_positive)"
+            )
+        X, handle = self.source.draw(self.generator)
+        scores = self.acquisition()(X)  # batch x C
+        best = scores.argmax(-1)
+        score = scores.gather(-1, best.unsqueeze(-1)).squeeze(-1)
+        return self._propose(self.source.realise(handle, best), score)
 
-    def tell(
-        self, index: int, label: bool, score: float = float("nan"), belief: float = float("nan")
-    ) -> QueryRecord:
-        """Add an answer about situation ``index`` of the pool and refit.
+    def show(self, offer: Offer) -> Proposal:
+        """Propose a situation of the source as it is (e.g. a first example); no scores."""
+        self._check_free("show")
+        nan = torch.full(self.batch_shape, math.nan, dtype=offer.features.dtype)
+        return self._propose(offer, nan)
+
+    def _check_pending(self, proposal: Proposal) -> None:
+        if proposal is not self._pending:
+            raise TorchsymError(
+                f"Learner: proposal {proposal.number} is not the one asked last "
+                f"({'none' if self._pending is None else self._pending.number})"
+            )
+
+    def tell(self, proposal: Proposal, label: bool | Tensor) -> Query:
+        """Add the answer about the last proposal (its features with ``label``) and refit.
 
         Args:
-            index: Bank index (usually a :meth:`propose` result's).
-            label: The answer.
-            score: The acquisition value that selected it (recorded only).
-            belief: The model's probability before the answer (recorded only).
+            proposal: The last :meth:`ask` (or :meth:`show`) result.
+            label: The teacher's answer, ``batch`` (bool).
 
         Raises:
-            ValueError: If the situation was already asked about (or skipped).
+            TorchsymError: If ``proposal`` is not the one asked last (or was answered).
+            InputDataError: For a label of the wrong shape, or a situation the source already
+                took.
         """
-        return self._add(index, label, score, belief)
-
-    def skip(self, index: int) -> None:
-        """Take situation ``index`` out of the pool without a label (the teacher passed).
-
-        Raises:
-            ValueError: If the situation was already asked about (or skipped).
-        """
-        if not self.available[index]:
-            raise ValueError(f"situation {index} of the pool was already asked about")
-        self.available[index] = False
-
-    def step(self) -> QueryRecord:
-        """Score fresh candidates, ask about the best, add the answer and refit.
-
-        Raises:
-            RuntimeError: If the pool is exhausted.
-        """
-        p = self.propose()
-        label = self.teacher.label(p.situation)
-        rec = self.tell(p.index, label, p.score, p.belief)
-        logger.info("query %d: %s -> %s", len(self.history) - 1, p.index, label)
+        lab = torch.as_tensor(label).to(torch.bool)
+        if lab.shape != self.batch_shape:
+            raise InputDataError(
+                f"Learner.tell: label has shape {tuple(lab.shape)}, expected "
+                f"{tuple(self.batch_shape)}"
+            )
+        self._check_pending(proposal)
+        self.source.commit(proposal.offer, lab)
+        self._pending = None
+        x = proposal.features
+        self._X.append(x)
+        self._y.append(lab.to(dtype=x.dtype, device=x.device))
+        self.model.fit(self.X, self.y)
+        rec = Query(proposal=proposal, label=lab)
+        self.history.append(rec)
+        logger.info("label %d: %s -> %s", len(self.history), proposal.index.tolist(), lab.tolist())
         return rec
 
-    def run(self, queries: int) -> list[QueryRecord]:
-        """Ask ``queries`` questions; returns their records."""
-        return [self.step() for _ in range(queries)]
+    def skip(self, proposal: Proposal) -> None:
+        """The teacher passed: nothing is learned (the source still takes the situation).
+
+        Raises:
+            TorchsymError: If ``proposal`` is not the one asked last (or was answered).
+        """
+        self._check_pending(proposal)
+        self.source.commit(proposal.offer, None)
+        self._pending = None
+
+    def step(self, teacher: Teacher) -> Query:
+        """``ask``, ``teacher.label(proposal.situation)``, ``tell`` (one run)."""
+        p = self.ask()
+        if p.situation is None:
+            raise InputDataError("Learner.step: a batch of runs is labelled with tell(p, labels)")
+        return self.tell(p, teacher.label(p.situation))
+
+    def run(self, teacher: Teacher, queries: int) -> list[Query]:
+        """Ask ``queries`` questions (one run); returns their records."""
+        return [self.step(teacher) for _ in range(queries)]
+
+
+def first_positive(learner: Learner, teacher: Teacher) -> Query:
+    """Show the source's situations in its seeded order until the teacher says yes; tell it.
+
+    The teacher's no's are not learned from and those situations stay in the source (the
+    paper's learner starts from one situation where the symbol holds).
+
+    Raises:
+        NoPositiveError: If no situation the source shows is a yes.
+    """
+    asked = 0
+    for offer in learner.source.initial(learner.generator):
+        asked += 1
+        if offer.situation is not None and teacher.label(offer.situation):
+            return learner.tell(learner.show(offer), True)
+    raise NoPositiveError(
+        f"the teacher said no to all {asked} situations the source showed; show a situation "
+        "where the symbol holds (Learner.show)"
+    )

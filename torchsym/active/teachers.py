@@ -1,52 +1,46 @@
-"""Teachers answer the robot's queries: is the symbol true in this situation?
+"""Teachers answer the learner's questions: does the symbol hold in this situation?
 
-:class:`Teacher` is the protocol (``label(situation) -> bool``). :class:`OracleTeacher` answers
-with the geometric oracles of :mod:`scenegen.oracles` (the simulated teacher of the paper's
-experiments); :class:`NoisyTeacher` flips another teacher's answers with probability ``p``,
-for robustness studies.
+:class:`~torchsym.active.base.Teacher` is the protocol (``label(situation) -> bool``).
+:class:`OracleTeacher` answers with the symbol's geometric oracle (the simulated teacher of the
+paper's experiments, from the registry); :class:`NoisyTeacher` flips another teacher's
+answers with probability ``p``, for robustness studies. A person answers through
+:mod:`torchsym.teach`.
 """
 
 from __future__ import annotations
 
 import random
-from typing import Protocol, runtime_checkable
 
-from scenegen.oracles import ORACLES
+from torchsym.active.base import Teacher
+from torchsym.errors import InputDataError, UnknownSymbolError
 from torchsym.symbols.features import Situation
+from torchsym.symbols.registry import symbol_spec
 
 __all__ = ["NoisyTeacher", "OracleTeacher", "Teacher"]
-
-
-@runtime_checkable
-class Teacher(Protocol):
-    """Something that labels situations for one symbol."""
-
-    def label(self, situation: Situation) -> bool:
-        """Whether the symbol holds in the situation."""
-        ...
 
 
 class OracleTeacher:
     """The simulated teacher: the symbol's geometric oracle.
 
     Args:
-        symbol: A symbol with an oracle (``upright``, ``on``, ``close``, ``inside``).
+        symbol: A registered symbol with an oracle (``upright``, ``on``, ``close``, ``inside``).
 
     Raises:
-        KeyError: If the symbol has no oracle.
+        UnknownSymbolError: If the symbol is not registered or has no oracle.
     """
 
     def __init__(self, symbol: str) -> None:
-        if symbol not in ORACLES:
-            raise KeyError(f"no oracle for symbol {symbol!r}; known: {sorted(ORACLES)}")
+        spec = symbol_spec(symbol)
+        if not spec.has_oracle:
+            raise UnknownSymbolError(f"symbol {symbol!r} has no oracle (a person teaches it)")
         self.symbol = symbol
-        self._oracle = ORACLES[symbol]
+        self._spec = spec
         self.queries = 0
 
     def label(self, situation: Situation) -> bool:
         """The oracle's answer (counts the queries asked)."""
         self.queries += 1
-        return bool(self._oracle(situation.scene, *situation.args))
+        return self._spec.label(situation.scene, situation.args)
 
 
 class NoisyTeacher:
@@ -56,11 +50,14 @@ class NoisyTeacher:
         teacher: The teacher to corrupt.
         p: Flip probability in [0, 1].
         seed: Seed of the flips.
+
+    Raises:
+        InputDataError: For ``p`` outside [0, 1].
     """
 
     def __init__(self, teacher: Teacher, p: float, seed: int = 0) -> None:
         if not 0.0 <= p <= 1.0:
-            raise ValueError(f"NoisyTeacher: p must be in [0, 1], got {p}")
+            raise InputDataError(f"NoisyTeacher: p must be in [0, 1], got {p}")
         self.teacher = teacher
         self.p = p
         self._rng = random.Random(seed)

@@ -56,7 +56,8 @@ from torchsym.cleanup.world import (
     optimal_curve,
     perceive,
 )
-from torchsym.experiments.simulated import _output_folder, _write_json
+from torchsym.experiments.output import output_folder, write_json
+from torchsym.experiments.plots import plot_fig5
 from torchsym.symbols.features import Situation
 from torchsym.relational.atoms import Atom, Transition
 from torchsym.symbols.symbol import Symbol
@@ -168,24 +169,22 @@ def learn_inside(
     Returns:
         Query count -> the symbol as it was after that many queries.
     """
-    from torchsym.symbols.calibration import symbol_classifier
-    from torchsym.symbols.data import SYMBOL_FEATURES
-    from torchsym.symbols.features import feature_map
-    from torchsym.active.learner import ActiveLearner
+    from torchsym.active import Learner, OracleTeacher, SituationBank, first_positive
     from torchsym.models.gp_classifier import GPSymbolClassifier
-    from torchsym.active.teachers import OracleTeacher
+    from torchsym.symbols.registry import symbol_spec
 
-    fmap = feature_map(SYMBOL_FEATURES["inside"])
-    symbol = Symbol("inside", 2, fmap, symbol_classifier("inside"))
-    learner = ActiveLearner(
-        symbol, strategy, pool, OracleTeacher("inside"), candidates=candidates, seed=seed
-    )
+    spec = symbol_spec("inside")
+    symbol = spec.symbol()
+    bank = SituationBank(symbol.features(list(pool)), pool, candidates=candidates)
+    learner = Learner(symbol, strategy, bank, seed=seed)  # type: ignore[arg-type]
+    teacher = OracleTeacher("inside")
+    first_positive(learner, teacher)
     out: dict[int, Symbol] = {}
     for q in sorted(set(queries)):
         while len(learner.history) - 1 < q:
-            learner.step()
+            learner.step(teacher)
         clf = GPSymbolClassifier.from_state(symbol.classifier.state())
-        out[q] = Symbol("inside", 2, fmap, clf)
+        out[q] = Symbol("inside", 2, symbol.features, clf)
     return out
 
 
@@ -292,7 +291,7 @@ def run_cleanup_experiment(
     }
     gs, qs = _check(groundings, queries, sizes, discount)
     learn_rules, PRADA, AtomCountReward = _relational()
-    out = _output_folder(out, "run_cleanup_experiment")
+    out = output_folder(out, "run_cleanup_experiment")
     (out / "rules").mkdir(exist_ok=True)
     noise = noise if noise is not None else CleanupNoise()
     settings = [(g, q) for g in gs for q in (qs if g in STRATEGIES else [0])]
@@ -324,7 +323,7 @@ def run_cleanup_experiment(
     settings_csv.write_text(",".join(SETTING_COLUMNS) + "\n", encoding="utf-8")
     curves: dict[tuple[str, int], list[list[float]]] = {s: [] for s in settings}
     curves[("optimal", 0)] = []
-    _write_json(out / "config.json", config)
+    write_json(out / "config.json", config)
     t_all = time.perf_counter()
     secs: dict[str, float] = {}
     for r in range(runs):
@@ -409,9 +408,9 @@ def run_cleanup_experiment(
         config["runs_done"] = r + 1
         config["seconds"] = {k: round(v, 2) for k, v in secs.items()}
         config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
-        _write_json(out / "config.json", config)
+        write_json(out / "config.json", config)
     config["finished"] = True
-    _write_json(out / "config.json", config)
+    write_json(out / "config.json", config)
     plot_fig5(out / "rewards.csv", out / "fig5.png")
     return out
 
@@ -477,47 +476,3 @@ def _write_rewards(path: Path, curves: dict[tuple[str, int], list[list[float]]])
     tmp = path.with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     tmp.replace(path)
-
-
-def plot_fig5(rewards: str | Path, path: str | Path) -> None:
-    """Draw Fig. 5 from ``rewards.csv``: mean discounted cumulative reward ± std per setting.
-
-    Args:
-        rewards: The CSV written by :func:`run_cleanup_experiment`.
-        path: The PNG to write.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    rows = Path(rewards).read_text(encoding="utf-8").splitlines()[1:]
-    table: dict[tuple[str, int], list[tuple[int, float, float]]] = {}
-    for line in rows:
-        g, q, t, mean, std, _ = line.split(",")
-        table.setdefault((g, int(q)), []).append((int(t), float(mean), float(std)))
-    fig = Figure(figsize=(6.4, 4.2))
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    styles = {"optimal": "-", "oracle": "-.", "active": "-", "random": ":"}
-    colors = {"optimal": "black", "oracle": "tab:green"}
-    shades = {"active": ("tab:blue", "navy"), "random": ("tab:orange", "darkred")}
-    qs = sorted({q for (g, q) in table if g in shades})
-    for (g, q), pts in table.items():
-        t, m, sd = (np.array(v) for v in zip(*pts, strict=True))
-        if g in shades:
-            lo, hi = shades[g]
-            color = lo if len(qs) < 2 or q == qs[0] else hi
-            label = f"{g}, {q} queries"
-        else:
-            color, label = colors.get(g, "grey"), g
-        ax.plot(
-            t, m, styles.get(g, "--"), color=color, label=label, lw=2 if g == "optimal" else 1.5
-        )
-        if g != "optimal":
-            ax.fill_between(t, m - sd, m + sd, color=color, alpha=0.12, lw=0)
-    ax.set_xlabel("actions")
-    ax.set_ylabel("discounted cumulative reward")
-    ax.set_title("Experiment 3: clean-up with learned symbols")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path)

@@ -49,6 +49,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import IO, Any
 
+from torchsym.errors import TorchsymError
+
 __all__ = [
     "ANSWERS",
     "SESSION_FORMAT",
@@ -72,11 +74,11 @@ ANSWERS = ("yes", "no", "skip")
 PHASES = ("initial", "query")
 
 
-class SessionError(ValueError):
+class SessionError(TorchsymError, ValueError):
     """A session file that cannot be used: malformed, or made for another learner."""
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class SessionHeader:
     """The first line of a session file: what the learner was built from.
 
@@ -156,7 +158,7 @@ class SessionHeader:
             )
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class BuildRecord:
     """How the robot built a question's situation (robot sessions).
 
@@ -206,7 +208,7 @@ class BuildRecord:
         )
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class AnswerRecord:
     """One answer of a session file.
 
@@ -322,7 +324,7 @@ def _optional_float(d: Mapping[str, Any], key: str, where: str) -> float | None:
     return float(v)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class SessionFile:
     """What :func:`read_session` found in a session file.
 
@@ -412,7 +414,14 @@ def read_session(
         records.append(rec)
         numbers.append(no)
         valid = offsets[no]
-    return SessionFile(path, header, tuple(records), min(valid, len(data)), corrupt, tuple(numbers))
+    return SessionFile(
+        path=path,
+        header=header,
+        records=tuple(records),
+        valid_bytes=min(valid, len(data)),
+        corrupt_line=corrupt,
+        lines=tuple(numbers),
+    )
 
 
 def _json(raw: bytes, name: str, no: int) -> Any:

@@ -1,8 +1,8 @@
 """A person teaches a symbol: the teaching session, independent of how questions are shown.
 
 The paper (sec. 1, 4.3) has a human teacher answer the robot's questions: "is the symbol true
-in this situation?". :class:`TeachingSession` holds an :class:`~torchsym.active.learner.ActiveLearner`
-and turns its loop inside out, because a person answers in their own time:
+in this situation?". :class:`TeachingSession` drives one :class:`~torchsym.active.Learner` and turns its
+loop inside out, because a person answers in their own time:
 :meth:`~TeachingSession.current_question` is the question on screen (with an id),
 :meth:`~TeachingSession.answer` takes ``yes``, ``no`` or ``skip`` for that id. Every answer is
 appended to the session file (:mod:`torchsym.teach.records`), flushed and fsynced, *before* the
@@ -26,7 +26,7 @@ classification rate of Fig. 3). Without demo mode nothing asks the oracle: the s
 shows situations in a seeded random order until the teacher says yes to one (the ``initial``
 phase; its no's and skips are kept too), then the learner asks.
 
-With the robot (``robot=True``, :class:`~torchsym.active.robot.RobotLearner`), each question is
+With the robot (``robot=True``, a :class:`~torchsym.active.RobotSource`), each question is
 a scene the robot *built*: it samples re-arrangements of the objects on the table, scores them,
 builds the best (planning and noisy execution, :func:`kinematics.execution.build`), and asks
 about what was built; the learner adds the *sensed* features with the answer. A skipped build
@@ -44,7 +44,6 @@ import dataclasses
 import logging
 import math
 import os
-import re
 import threading
 import time
 from collections.abc import Callable
@@ -53,11 +52,26 @@ from typing import Any
 
 import torch
 
-from scenegen.scene import Scene
-from torchsym.symbols.data import SYMBOL_FEATURES, LearningSetup, learning_setup
+from scenegen.scene import Scene, SceneFormatError
+from torchsym.acquisition import Strategy, check_strategy
+from torchsym.active import (
+    Build,
+    Learner,
+    LearningSetup,
+    Offer,
+    OracleTeacher,
+    RobotSource,
+    SituationBank,
+    classification_rate,
+    first_positive,
+    learning_setup,
+    robot_references,
+)
+from torchsym.active.robot import Builder
+from torchsym.errors import InputDataError, PoolExhaustedError, TorchsymError
 from torchsym.symbols.features import Situation
-from torchsym.active.learner import STRATEGIES, ActiveLearner, Proposal, classification_rate
-from torchsym.active.robot import PendingBuild, RobotLearner, robot_references
+from torchsym.symbols.registry import SYMBOLS, symbol_spec
+from torchsym.teach.questions import Phase, Question, render_question
 from torchsym.teach.records import (
     ANSWERS,
     AnswerRecord,
@@ -70,26 +84,18 @@ from torchsym.teach.records import (
 )
 
 __all__ = [
+    "GAIN_MEANING",
     "ROBOT_CANDIDATES",
-    "VIEWS",
     "AnswerOutcome",
-    "Question",
     "StaleQuestionError",
     "TeachingConfig",
     "TeachingSession",
-    "TeachingSetup",
-    "describe_situation",
     "has_oracle",
-    "object_labels",
     "open_session",
     "prepare",
-    "render_question",
 ]
 
 logger = logging.getLogger(__name__)
-
-VIEWS: tuple[tuple[str, float, float], ...] = (("front", 25.0, -60.0), ("above", 62.0, 35.0))
-"""The two viewpoints of a question's pictures: ``(name, elevation, azimuth)`` in degrees."""
 
 GAIN_MEANING = {
     "global": "expected reduction of the integrated entropy (eq. 2-3)",
@@ -103,19 +109,18 @@ ROBOT_CANDIDATES = 30
 --robot`` does)."""
 
 
-class StaleQuestionError(ValueError):
+class StaleQuestionError(TorchsymError, ValueError):
     """An answer for a question that is not the one on screen."""
 
 
 def has_oracle(symbol: str) -> bool:
     """Whether the simulated teacher (a geometric oracle) knows the symbol."""
-    from scenegen.oracles import ORACLES
-
-    return symbol in ORACLES
+    spec = SYMBOLS.get(symbol)
+    return spec is not None and spec.has_oracle
 
 
 # ------------------------------------------------------------------------------ settings
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class TeachingConfig:
     """What a teaching session is built from.
 
@@ -135,7 +140,7 @@ class TeachingConfig:
     """
 
     symbol: str
-    strategy: str = "global"
+    strategy: Strategy = "global"
     queries: int = 20
     seed: int = 0
     pool: int = 500
@@ -146,17 +151,13 @@ class TeachingConfig:
     robot: bool = False
 
     def __post_init__(self) -> None:
-        if self.symbol not in SYMBOL_FEATURES:
-            raise ValueError(
-                f"no feature map for symbol {self.symbol!r}; known: {sorted(SYMBOL_FEATURES)}"
-            )
-        if self.strategy not in STRATEGIES:
-            raise ValueError(f"unknown strategy {self.strategy!r}; expected one of {STRATEGIES}")
+        symbol_spec(self.symbol)
+        check_strategy(self.strategy)
         for name in ("queries", "pool", "candidates", "reference", "test"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise InputDataError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.demo and not has_oracle(self.symbol):
-            raise ValueError(
+            raise InputDataError(
                 f"symbol {self.symbol!r} has no oracle, and demo mode needs one (for the "
                 "initial example and the test rate); pass --no-demo to teach it from scratch"
             )
@@ -164,37 +165,37 @@ class TeachingConfig:
     @property
     def features(self) -> str:
         """The symbol's feature map name."""
-        return SYMBOL_FEATURES[self.symbol]
+        return symbol_spec(self.symbol).features
 
     def header(self) -> SessionHeader:
         """The session-file header of these settings."""
         return SessionHeader(
-            self.symbol,
-            self.features,
-            self.strategy,
-            self.seed,
-            self.pool,
-            self.candidates,
-            self.reference,
-            self.test,
-            self.demo,
-            self.robot,
+            symbol=self.symbol,
+            features=self.features,
+            strategy=self.strategy,
+            seed=self.seed,
+            pool=self.pool,
+            candidates=self.candidates,
+            reference=self.reference,
+            test=self.test,
+            demo=self.demo,
+            robot=self.robot,
         )
 
     @classmethod
     def from_header(cls, header: SessionHeader, queries: int) -> TeachingConfig:
         """The settings a session file was made with (``queries`` is the new target)."""
         return cls(
-            header.symbol,
-            header.strategy,
-            queries,
-            header.seed,
-            header.pool,
-            header.candidates,
-            header.reference,
-            header.test,
-            header.demo,
-            header.robot,
+            symbol=header.symbol,
+            strategy=check_strategy(header.strategy),
+            queries=queries,
+            seed=header.seed,
+            pool=header.pool,
+            candidates=header.candidates,
+            reference=header.reference,
+            test=header.test,
+            demo=header.demo,
+            robot=header.robot,
         )
 
 
@@ -230,18 +231,13 @@ def open_session(
     return TeachingConfig.from_header(found.header, config.queries), found
 
 
-TeachingSetup = LearningSetup
-"""The bank, the symbol, the references and (in demo mode) the test set of a session
-(:class:`~torchsym.symbols.data.LearningSetup`)."""
-
-
 def prepare(config: TeachingConfig) -> LearningSetup:
     """Sample the bank (and the test set) as ``torchsym learn`` does, for the same seed.
 
-    The setup is :func:`~torchsym.symbols.data.learning_setup`'s (the test set only in demo mode). With
-    the robot, the references (``"global"``) are those ``torchsym learn --robot`` uses
-    (:func:`~torchsym.active.robot.robot_references`), and the bank only serves the initial
-    phase without demo mode.
+    The setup is :func:`~torchsym.active.learning_setup`'s (the test set only in demo mode).
+    With the robot, the references (``"global"``) are those ``torchsym learn --robot`` uses
+    (:func:`~torchsym.active.robot_references`), and the bank only serves the initial phase
+    without demo mode.
 
     Args:
         config: The settings.
@@ -254,159 +250,13 @@ def prepare(config: TeachingConfig) -> LearningSetup:
         c.symbol, c.pool, c.test if c.demo else None, c.strategy, c.reference, c.seed
     )
     if c.robot and setup.reference is not None:
-        setup.reference = robot_references(c.symbol, c.reference, c.seed)
+        setup = dataclasses.replace(
+            setup, reference=robot_references(c.symbol, c.reference, c.seed)
+        )
     return setup
 
 
-# ------------------------------------------------------------------------------ questions
-def object_labels(scene: Scene) -> dict[str, str]:
-    """Readable names of a scene's objects: kind and number, ``{"s1": "ball 1", ...}``.
-
-    The number is the one the scene name ends with (``c2`` is ``cylinder 2``) where those
-    are distinct within the kind; otherwise objects are numbered per kind in scene order.
-
-    Example:
-        >>> from scenegen.samplers import sample_scenes
-        >>> scene = next(sample_scenes("on", 1, seed=0))
-        >>> sorted(object_labels(scene).items())[:2]
-        [('b1', 'box 1'), ('c1', 'cylinder 1')]
-    """
-    by_kind: dict[str, list[str]] = {}
-    for o in scene.objects:
-        by_kind.setdefault(o.kind, []).append(o.name)
-    out = {}
-    for kind, names in by_kind.items():
-        numbers = [re.search(r"(\d+)$", n) for n in names]
-        digits = [m.group(1).lstrip("0") or "0" for m in numbers if m is not None]
-        ordinal = len(digits) < len(names) or len(set(digits)) < len(digits)
-        for i, n in enumerate(names):
-            out[n] = f"{kind} {i + 1 if ordinal else digits[i]}"
-    return {o.name: out[o.name] for o in scene.objects}
-
-
-def _readable_scene(scene: Scene) -> Scene:
-    """The scene with its objects (and query) renamed to their readable names."""
-    labels = object_labels(scene)
-    objs = tuple(dataclasses.replace(o, name=labels[o.name]) for o in scene.objects)
-    query = scene.query
-    if query is not None:
-        query = dataclasses.replace(query, args=tuple(labels[a] for a in query.args))
-    return dataclasses.replace(scene, objects=objs, query=query)
-
-
-@dataclasses.dataclass(frozen=True)
-class Question:
-    """The question on screen.
-
-    Attributes:
-        id: Identifies the question in answers (its number and bank index).
-        number: 1-based number of the question in the session.
-        phase: ``"initial"`` (looking for a first positive) or ``"query"``.
-        index: Index of the situation in the bank.
-        situation: The situation asked about.
-        symbol: The symbol's name.
-        belief: The model's probability that the symbol holds here (``None`` in the
-            initial phase).
-        gain: The acquisition value, how much the learner expects to learn (``None`` in the
-            initial phase).
-        asked: When it was first shown (Unix seconds).
-        build: How the robot built ``situation`` (robot sessions; ``index`` is then the
-            chosen re-arrangement among the question's candidates), else ``None``.
-    """
-
-    id: str
-    number: int
-    phase: str
-    index: int
-    situation: Situation
-    symbol: str
-    belief: float | None
-    gain: float | None
-    asked: float
-    build: PendingBuild | None = None
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Readable names of the arguments, e.g. ``("ball 1", "box 1")``."""
-        labels = object_labels(self.situation.scene)
-        return tuple(labels[a] for a in self.situation.args)
-
-    @property
-    def text(self) -> str:
-        """The question in words: ``"Is on(ball 1, box 1) true here?"``."""
-        return f"Is {self.symbol}({', '.join(self.names)}) true here?"
-
-    @property
-    def build_text(self) -> str | None:
-        """How the robot built the situation, in words (``None`` if it did not)."""
-        b = self.build
-        if b is None:
-            return None
-        return (
-            f"the robot built this in {b.operations} operations ({b.failed_operations} "
-            f"failed, {b.seconds:.1f} s); what it sensed is {b.feature_error:.3f} (feature "
-            "distance) from what it planned"
-        )
-
-
-def describe_situation(situation: Situation) -> list[str]:
-    """A text description of a situation, one line per object (for the terminal).
-
-    Each line names the object (readable name and scene name), its position in cm, its size
-    and its tilt; the situation's arguments are marked with ``*``.
-    """
-    labels = object_labels(situation.scene)
-    lines = []
-    for o in situation.scene.objects:
-        x, y, z = (100.0 * float(v) for v in o.position)
-        size = 200.0 * float(max(o.shape.half_extents()))
-        tilt = o.tilt()
-        mark = "*" if o.name in situation.args else " "
-        color = f" {o.color}" if o.color else ""
-        where = f"at x {x:+6.1f} y {y:+6.1f} z {z:5.1f} cm, size {size:4.1f} cm"
-        lean = "" if tilt is None else f", tilted {math.degrees(tilt):4.1f} deg"
-        lines.append(f"{mark} {labels[o.name]:<11} ({o.name}{color}) {where}{lean}")
-    return lines
-
-
-def render_question(question: Question, folder: str | os.PathLike[str]) -> list[Path]:
-    """Draw a question's situation from the two :data:`VIEWS` into PNG files.
-
-    The objects carry their readable names; the arguments are outlined and in bold.
-
-    Args:
-        question: The question.
-        folder: Where to write (created if needed); files are ``q0003-front.png`` etc.
-
-    Returns:
-        The PNG paths, one per view.
-    """
-    from scenegen.render import render_scene
-
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    scene = _readable_scene(question.situation.scene)
-    out = []
-    for name, elev, azim in VIEWS:
-        path = folder / f"q{question.number:04d}-{name}.png"
-        if not path.exists():
-            tmp = path.with_name(path.name + ".tmp")
-            render_scene(
-                scene,
-                tmp,
-                elev=elev,
-                azim=azim,
-                size=(5.2, 4.0),
-                dpi=90,
-                title=f"{question.text}  ({name})",
-                highlight=question.names,
-            )
-            os.replace(tmp, path)  # never a half-written picture on a page
-        out.append(path)
-    return out
-
-
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class AnswerOutcome:
     """What :meth:`TeachingSession.answer` did.
 
@@ -419,26 +269,6 @@ class AnswerOutcome:
     counted: bool
     record: AnswerRecord
     next: Question | None
-
-
-class _HumanTeacher:
-    """Placeholder teacher: a person answers through :meth:`TeachingSession.answer`."""
-
-    def label(self, situation: Situation) -> bool:
-        raise RuntimeError("a teaching session's answers come through TeachingSession.answer()")
-
-
-class _SaidYes(_HumanTeacher):
-    """The person's yes to the robot's start situation (asked once, by the constructor)."""
-
-    def __init__(self) -> None:
-        self.asked = False
-
-    def label(self, situation: Situation) -> bool:
-        if self.asked:
-            return super().label(situation)
-        self.asked = True
-        return True
 
 
 # ------------------------------------------------------------------------------ the session
@@ -468,7 +298,7 @@ class TeachingSession:
 
     def __init__(
         self,
-        setup: TeachingSetup,
+        setup: LearningSetup,
         config: TeachingConfig,
         path: str | os.PathLike[str],
         previous: SessionFile | None = None,
@@ -476,10 +306,9 @@ class TeachingSession:
         pictures: str | os.PathLike[str] | None = None,
         clock: Callable[[], float] = time.time,
         robot: Any = None,
-        builder: Callable[..., Any] | None = None,
+        builder: Builder | None = None,
     ) -> None:
         self.setup, self.config, self.path = setup, config, Path(path)
-        self.robot, self.builder = robot, builder
         self.symbol = setup.symbol
         self.symbol_path = None if symbol_path is None else Path(symbol_path)
         self.pictures_dir = (
@@ -490,22 +319,44 @@ class TeachingSession:
         self.clock = clock
         self._lock = threading.RLock()
         self._picture_lock = threading.Lock()
-        self.X_pool = self.symbol.features(setup.pool)  # N x d
         self.records: list[AnswerRecord] = []
         self.rates: list[tuple[int, float]] = []  # (labels given, test rate)
         self.finished_reason: str | None = None
-        self.learner: ActiveLearner | RobotLearner | None = None
+        c = config
+        # the one choice between the bank and the robot: the candidate source
+        self.robot_source: RobotSource | None = None
+        if c.robot:
+            self.robot_source = RobotSource(
+                c.symbol,
+                self.symbol.features,
+                robot=robot,
+                candidates=min(c.candidates, ROBOT_CANDIDATES),
+                reference=setup.reference,
+                seed=c.seed,
+                builder=builder,
+            )
+            source: RobotSource | SituationBank = self.robot_source
+            robot_offer = self.robot_source.offer
+            self._shown: Callable[[int], Offer] = lambda i: robot_offer(setup.pool[i])
+        else:
+            bank = SituationBank(
+                self.symbol.features(setup.pool), setup.pool, candidates=c.candidates
+            )
+            source, self._shown = bank, bank.offer
+        reference = None if c.robot else setup.reference  # the robot's are its source's
+        self.learner = Learner(self.symbol, c.strategy, source, seed=c.seed, reference=reference)
+        # without demo mode the session shows bank situations in a seeded order until a yes
         self._order: list[int] = []
         self._order_pos = 0
         self._initial_no: list[int] = []
         self._initial_skip: list[int] = []
-        if config.demo:
-            from torchsym.active.teachers import OracleTeacher
-
-            self.learner = self._learner(OracleTeacher(config.symbol), None)
+        self._started = False
+        if c.demo:
+            first_positive(self.learner, OracleTeacher(c.symbol))
+            self._started = True
             self._rate()
         else:
-            g = torch.Generator().manual_seed(config.seed)
+            g = torch.Generator().manual_seed(c.seed)
             self._order = torch.randperm(len(setup.pool), generator=g).tolist()
         self._current: Question | None = None
         if previous is not None:
@@ -520,31 +371,11 @@ class TeachingSession:
         self._save_symbol()
 
     # ----------------------------------------------------------------- learner plumbing
-    def _learner(self, teacher: Any, initial: int | None) -> ActiveLearner | RobotLearner:
-        s = self.setup
-        c = self.config
-        if c.robot:
-            start = None if initial is None else s.pool[initial].scene
-            return RobotLearner(
-                s.symbol,
-                c.strategy,
-                teacher,
-                start,
-                self.robot,
-                min(c.candidates, ROBOT_CANDIDATES),
-                s.reference,
-                seed=c.seed,
-                builder=self.builder,
-            )
-        return ActiveLearner(
-            s.symbol, c.strategy, s.pool, teacher, s.reference, c.candidates, initial, c.seed
-        )
-
     def _rate(self) -> None:
-        if self.learner is None or self.setup.X_test is None or self.setup.y_test is None:
+        if not self.learner.labels or self.setup.X_test is None or self.setup.y_test is None:
             return
         rate = float(classification_rate(self.learner.model, self.setup.X_test, self.setup.y_test))
-        self.rates.append((len(self.learner.y), rate))
+        self.rates.append((self.learner.labels, rate))
 
     @property
     def labels_given(self) -> int:
@@ -556,128 +387,110 @@ class TeachingSession:
         """Whether no more questions will be asked."""
         return self.finished_reason is not None
 
-    def _propose(self, replay: PendingBuild | None = None) -> Question | None:
-        """The next question (drawing candidates, and building: call once per question).
-
-        Args:
-            replay: A recorded robot build to replay instead of building
-                (:meth:`RobotLearner.propose`).
-        """
+    def _propose(self) -> Question | None:
+        """The next question (drawing candidates, and building: call once per question)."""
         number = len(self.records) + 1
         if self.labels_given >= self.config.queries:
             self.finished_reason = f"all {self.config.queries} questions answered"
             return None
-        if self.learner is None:
+        if not self._started:
             if self._order_pos < len(self._order):
                 index = self._order[self._order_pos]
-                return self._question(number, "initial", index, None, None)
+                return self._question(number, "initial", self._shown(index), index)
             self.finished_reason = "no situation of the bank was said to be a yes"
             return None
-        if isinstance(self.learner, RobotLearner):
-            b = self.learner.propose(replay)
-            return self._question(number, "query", b.index, b.belief, b.score, b)
         try:
-            p: Proposal = self.learner.propose()
-        except RuntimeError:
+            p = self.learner.ask()
+        except PoolExhaustedError:
             self.finished_reason = "every situation of the bank has been asked about"
             return None
-        return self._question(number, "query", p.index, p.belief, p.score)
+        return self._question(
+            number, "query", p.offer, int(p.index), float(p.belief), float(p.score), p
+        )
 
     def _question(
         self,
         number: int,
-        phase: str,
+        phase: Phase,
+        offer: Offer,
         index: int,
-        belief: float | None,
-        gain: float | None,
-        build: PendingBuild | None = None,
+        belief: float | None = None,
+        gain: float | None = None,
+        proposal: Any = None,
     ) -> Question:
+        if offer.situation is None:
+            raise TorchsymError("a teaching session's source must give situations")
         return Question(
-            f"q{number}-{index}",
-            number,
-            phase,
-            index,
-            self.setup.pool[index] if build is None else build.built,
-            self.config.symbol,
-            belief,
-            gain,
-            self.clock(),
-            build,
+            id=f"q{number}-{index}",
+            number=number,
+            phase=phase,
+            index=index,
+            situation=offer.situation,
+            symbol=self.config.symbol,
+            belief=belief,
+            gain=gain,
+            asked=self.clock(),
+            offer=offer,
+            proposal=proposal,
         )
 
     def _apply(self, q: Question, answer: str) -> None:
         """Give an answer to the learner (the record is already on disk)."""
+        learner = self.learner
         if q.phase == "initial":
             self._order_pos += 1
             if answer == "no":
                 self._initial_no.append(q.index)
             elif answer == "skip":
                 self._initial_skip.append(q.index)
-            elif self.config.robot:  # the yes is the scene on the table; no bank to skip from
-                learner = self._learner(_SaidYes(), q.index)
-                assert isinstance(learner, RobotLearner)
+            else:  # the first yes; then what was said before it, in order
+                learner.tell(learner.show(q.offer), True)
+                if self.robot_source is None:  # the robot's table has no bank to skip from
+                    for i in self._initial_skip:
+                        learner.skip(learner.show(self._shown(i)))
                 for i in self._initial_no:
-                    learner.add(self.setup.pool[i], False)
-                self.learner = learner
-                self._rate()
-            else:
-                active = self._learner(_HumanTeacher(), q.index)
-                assert isinstance(active, ActiveLearner)
-                for i in self._initial_skip:
-                    active.skip(i)
-                for i in self._initial_no:
-                    active.tell(i, False)
-                self.learner = active
+                    learner.tell(learner.show(self._shown(i)), False)
+                self._started = True
                 self._rate()
             return
-        assert self.learner is not None
-        if isinstance(self.learner, RobotLearner):
-            assert q.build is not None
-            if answer == "skip":
-                self.learner.skip(q.build)  # the table is what was built all the same
-            else:
-                self.learner.tell(q.build, answer == "yes")
-                self._rate()
-            return
+        if q.proposal is None:
+            raise TorchsymError(f"question {q.id} has no proposal")
         if answer == "skip":
-            self.learner.skip(q.index)
+            learner.skip(q.proposal)  # a robot's table is what was built all the same
             return
-        self.learner.tell(q.index, answer == "yes", _nan(q.gain), _nan(q.belief))
+        learner.tell(q.proposal, answer == "yes")
         self._rate()
 
     def _record(self, q: Question, answer: str, answered: float) -> AnswerRecord:
         b = q.build
-        x = self.X_pool[q.index] if b is None else b.features
         build = None
         if b is not None:
             build = BuildRecord(
-                b.planned.scene.to_dict(),
-                b.sensed.scene.to_dict(),
-                b.operations,
-                b.failed_operations,
-                b.seconds,
-                b.feature_error,
-                b.rng_state,
+                planned=b.planned.scene.to_dict(),
+                sensed=b.sensed.scene.to_dict(),
+                operations=b.operations,
+                failed_operations=b.failed_operations,
+                seconds=b.seconds,
+                feature_error=b.feature_error,
+                rng_state=b.rng_state,
             )
         return AnswerRecord(
-            q.number,
-            q.phase,
-            q.index,
-            q.situation.scene.to_dict(),
-            tuple(q.situation.args),
-            tuple(float(v) for v in x.tolist()),
-            answer,
-            q.asked,
-            answered,
-            q.belief,
-            q.gain,
-            build,
+            question=q.number,
+            phase=q.phase,
+            index=q.index,
+            situation=q.situation.scene.to_dict(),
+            args=tuple(q.situation.args),
+            features=tuple(float(v) for v in q.offer.features.tolist()),
+            answer=answer,
+            asked=q.asked,
+            answered=answered,
+            belief=q.belief,
+            gain=q.gain,
+            build=build,
         )
 
-    def _recorded_build(self, rec: AnswerRecord, where: str) -> PendingBuild:
+    def _recorded_build(self, rec: AnswerRecord, where: str) -> Build:
         """The robot build of a record, to replay."""
-        from scenegen.scene import SceneFormatError
-
         b = rec.build
         if b is None:
             raise SessionError(
@@ -690,30 +503,24 @@ class TeachingSession:
         except SceneFormatError as e:
             raise SessionError(f"{where}: a recorded scene does not parse: {e}") from None
         args = tuple(rec.args)
-        return PendingBuild(
-            -1,
-            rec.index,
-            Situation(planned, args),
-            Situation(built, args),
-            Situation(sensed, args),
-            torch.tensor(rec.features, dtype=torch.float64),
-            _nan(rec.gain),
-            _nan(rec.belief),
-            b.feature_error,
-            b.operations,
-            b.failed_operations,
-            b.seconds,
-            b.rng_state,
+        return Build(
+            planned=Situation(planned, args),
+            built=Situation(built, args),
+            sensed=Situation(sensed, args),
+            feature_error=b.feature_error,
+            operations=b.operations,
+            failed_operations=b.failed_operations,
+            seconds=b.seconds,
+            rng_state=b.rng_state,
         )
 
     def _replay(self, rec: AnswerRecord, line: int) -> None:
         where = f"{self.path}, line {line}, question {rec.question}"
-        replay = None
-        if isinstance(self.learner, RobotLearner) and rec.phase == "query":
-            replay = self._recorded_build(rec, where)
+        if self.robot_source is not None and self._started and rec.phase == "query":
+            self.robot_source.replay(self._recorded_build(rec, where), rec.index)
         try:
-            q = self._propose(replay)
-        except ValueError as e:  # the robot learner chose another re-arrangement
+            q = self._propose()
+        except ValueError as e:  # the robot chose another re-arrangement
             raise SessionError(
                 f"{where}: {e}; the file was made with another seed or version and cannot be "
                 "replayed"
@@ -729,9 +536,11 @@ class TeachingSession:
                 f"session recorded {rec.index} ({rec.phase}): the file was made with another "
                 "seed, bank or version and cannot be replayed"
             )
-        x = torch.tensor(rec.features, dtype=self.X_pool.dtype)
-        want = self.X_pool[q.index] if q.build is None else q.build.features
-        if x.shape != want.shape or not torch.allclose(x, want, rtol=1e-9, atol=1e-9):
+        want = q.offer.features
+        x = torch.tensor(rec.features, dtype=want.dtype)
+        if x.shape != want.shape or not bool(
+            torch.isclose(x, want, rtol=1e-9, atol=1e-9).all()
+        ):
             what = "the bank's" if q.build is None else "the replayed build's sensed features"
             raise SessionError(
                 f"{where}: the recorded features differ from {what} for situation "
@@ -773,7 +582,7 @@ class TeachingSession:
                 differently, or never asked).
         """
         if answer not in ANSWERS:
-            raise ValueError(f"answer must be one of {ANSWERS}, got {answer!r}")
+            raise InputDataError(f"answer must be one of {ANSWERS}, got {answer!r}")
         with self._lock:
             q = self._current
             if q is None or q.id != question_id:
@@ -783,7 +592,7 @@ class TeachingSession:
                     and f"q{last.question}-{last.index}" == question_id
                     and last.answer == answer
                 ):
-                    return AnswerOutcome(False, last, q)
+                    return AnswerOutcome(counted=False, record=last, next=q)
                 now = "the session is finished" if q is None else f"on screen: {q.id}"
                 raise StaleQuestionError(
                     f"question {question_id} is not the one on screen ({now}); not counted"
@@ -806,7 +615,7 @@ class TeachingSession:
                     "every answer is saved: resume with --resume to try again"
                 )
             logger.info("question %d (%s): %s", rec.question, q.text, answer)
-            return AnswerOutcome(True, rec, self._current)
+            return AnswerOutcome(counted=True, record=rec, next=self._current)
 
     def pictures(self, question: Question) -> list[Path]:
         """The question's pictures from the two :data:`VIEWS` (rendered once)."""
@@ -834,6 +643,3 @@ class TeachingSession:
         """Close the session file (every answer is already on disk)."""
         self._writer.close()
 
-
-def _nan(v: float | None) -> float:
-    return float("nan") if v is None else v

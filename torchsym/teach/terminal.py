@@ -15,15 +15,9 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
+from torchsym.teach.questions import Question, describe_situation
 from torchsym.teach.records import SessionFile
-from torchsym.teach.session import (
-    GAIN_MEANING,
-    Question,
-    TeachingConfig,
-    TeachingSession,
-    describe_situation,
-    prepare,
-)
+from torchsym.teach.session import GAIN_MEANING, TeachingConfig, TeachingSession, prepare
 
 __all__ = ["PROMPT", "ask", "parse_answer", "run_terminal"]
 

@@ -36,14 +36,13 @@ from importlib import resources
 from typing import Any
 
 from scenegen.scene import Scene
+from torchsym.teach.questions import VIEWS, object_labels
 from torchsym.teach.records import SessionFile
 from torchsym.teach.session import (
     GAIN_MEANING,
-    VIEWS,
     StaleQuestionError,
     TeachingConfig,
     TeachingSession,
-    object_labels,
     prepare,
 )
 

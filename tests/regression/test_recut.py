@@ -1,0 +1,133 @@
+"""The re-cut of torchsym into subpackages kept behaviour: today's outputs equal the pinned ones.
+
+``data/pins.json`` was written by ``make_pins.py`` with the code as it was before the re-cut
+(the flat ``torchsym`` modules, ``ActiveLearner`` and ``RobotLearner``), for fixed seeds. Each
+test reruns the same command or entry point and compares exactly (floats as printed).
+
+Experiment 1 is the one deliberate change: its ``R`` runs shared one random generator, so a
+batched run could not equal ``R`` single learners; now run ``r`` has its own generator seeded
+``seed + r``. Its curves are therefore compared statistically with the old ones.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.torchsym.fakes import noisy_builder
+from torchsym.cli import main
+
+DATA = Path(__file__).parent / "data"
+PINS = json.loads((DATA / "pins.json").read_text())
+
+
+@pytest.fixture()
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["close", "--strategy", "global"],
+        ["on", "--strategy", "local"],
+        ["upright", "--strategy", "random"],
+    ],
+)
+def test_learn_prints_the_pinned_queries(args, in_tmp, capsys):
+    main(["learn", *args, "--queries", "4", "--pool", "200", "--candidates", "30",
+          "--reference", "30", "--test", "200", "-o", f"{args[0]}.pt"])  # fmt: skip
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("query")]
+    assert lines == PINS["learn " + " ".join(args)]
+
+
+def test_cleanup_writes_the_pinned_rewards_and_runs(in_tmp):
+    main(["cleanup", "--runs", "2", "--queries", "4", "--actions", "3", "--transitions", "20",
+          "--pool", "200", "--candidates", "20", "--samples", "50", "-o", "cl"])  # fmt: skip
+    for name in ("rewards.csv", "runs.csv"):
+        assert (in_tmp / "cl" / name).read_text().splitlines() == PINS["cleanup " + name]
+
+
+def test_robot_experiment_with_the_noisy_builder_is_pinned(in_tmp):
+    from torchsym.experiments import run_robot_experiment
+
+    out = run_robot_experiment(in_tmp / "rob", symbols=("close", "on"), runs=2, queries=3,
+                               test=200, candidates=8, seed=3, robot=object(),
+                               builder=noisy_builder)  # fmt: skip
+    with open(out / "builds.csv") as f:
+        rows = [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)]
+    assert rows == PINS["robot builds.csv"]
+    assert (out / "curves.csv").read_text().splitlines() == PINS["robot curves.csv"]
+
+
+def _session(path: Path, robot: bool, resume: bool):
+    from torchsym.teach import TeachingConfig, TeachingSession, open_session, prepare
+
+    config = TeachingConfig(symbol="close", queries=4, pool=150, candidates=20, reference=20,
+                            test=150, seed=2, robot=robot)  # fmt: skip
+    config, prev = open_session(path, config, resume=resume)
+    kw = {"robot": object(), "builder": noisy_builder} if robot else {}
+    return TeachingSession(prepare(config), config, path, prev, clock=lambda: 0.0, **kw)
+
+
+@pytest.mark.parametrize("robot", [False, True], ids=["bank", "robot"])
+def test_a_pinned_session_file_replays_and_a_new_one_writes_the_same_lines(robot, in_tmp):
+    key = "session robot" if robot else "session bank"
+    pinned = PINS[key]
+    name = f"session-{'robot' if robot else 'bank'}.jsonl"
+    # the file written before the re-cut resumes: every question replays, same rates
+    shutil.copy(DATA / name, in_tmp / name)
+    old = _session(in_tmp / name, robot, resume=True)
+    assert old.finished
+    assert [list(r) for r in old.rates] == pinned["rates"]
+    old.close()
+    # a new session answered the same way writes the same answer lines
+    new = _session(in_tmp / "new.jsonl", robot, resume=False)
+    for answer in pinned["answers"]:
+        q = new.current_question()
+        assert q is not None
+        new.answer(q.id, answer)
+    new.close()
+    assert [list(r) for r in new.rates] == pinned["rates"]
+    got = (in_tmp / "new.jsonl").read_text().splitlines()[1:]
+    assert [_timeless(line) for line in got] == [_timeless(r) for r in pinned["records"][1:]]
+
+
+def _timeless(line: str) -> dict:
+    """An answer line without the build's wall-clock seconds (the one field that varies)."""
+    d = json.loads(line)
+    if d.get("build"):
+        del d["build"]["seconds"]
+    return d
+
+
+@pytest.mark.slow
+def test_experiment_1_curves_agree_with_the_old_ones_within_noise(in_tmp):
+    """200 runs per curve: mean rates over queries 1-8 within 3 standard errors of the old."""
+    main(["experiment", "--symbols", "on,close", "--runs", "200", "--queries", "8", "--bank",
+          "1000", "--test", "1000", "--candidates", "50", "--references", "50", "-o", "e1"])  # fmt: skip
+
+    def table(path: Path) -> dict[tuple[str, str], list[tuple[float, float]]]:
+        out: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        with open(path) as f:
+            for r in csv.DictReader(f):
+                if int(r["query"]) > 0:
+                    key = (r["symbol"], r["strategy"])
+                    out.setdefault(key, []).append((float(r["mean"]), float(r["std"])))
+        return out
+
+    old = table(DATA / "experiment1-old-curves.csv")
+    new = table(in_tmp / "e1" / "curves.csv")
+    assert old.keys() == new.keys()
+    for key in old:
+        m_old = sum(m for m, _ in old[key]) / len(old[key])
+        m_new = sum(m for m, _ in new[key]) / len(new[key])
+        se = math.sqrt(sum(s**2 for _, s in old[key] + new[key]) / len(old[key]) / 200)
+        assert abs(m_new - m_old) < 3 * se, (key, m_old, m_new, se)
+

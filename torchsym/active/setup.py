@@ -1,0 +1,86 @@
+"""What a single learner of one symbol starts from: the bank, the symbol, references, a test set.
+
+:func:`learning_setup` is the setup of ``torchsym learn`` and of a teaching session, so that the
+same seed gives the same bank and questions in both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from torch import Tensor
+
+from scenegen.samplers import sample_scenes
+from torchsym.acquisition import Strategy
+from torchsym.seeds import TEST_SEED_OFFSET
+from torchsym.symbols.features import Situation, situations
+from torchsym.symbols.registry import symbol_spec
+from torchsym.symbols.symbol import Symbol
+
+__all__ = ["LearningSetup", "learning_setup"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LearningSetup:
+    """What a learner of one symbol starts from (:func:`learning_setup`).
+
+    Attributes:
+        symbol: The symbol, with an unfitted classifier (its registry spec's).
+        pool: The bank of situations, ``N``.
+        reference: Reference situations (``"global"``), or ``None``.
+        X_test: Test features, ``T x d``, or ``None`` (no test set).
+        y_test: Oracle labels of the test set, ``T``, or ``None``.
+    """
+
+    symbol: Symbol
+    pool: list[Situation]
+    reference: list[Situation] | None
+    X_test: Tensor | None
+    y_test: Tensor | None
+
+
+def learning_setup(
+    symbol: str,
+    pool: int,
+    test: int | None,
+    strategy: Strategy,
+    reference: int,
+    seed: int = 0,
+) -> LearningSetup:
+    """Seed torch, sample the bank and the test set, and make the symbol and the references.
+
+    ``torch.manual_seed(seed)``, the bank (``seed``), the test set (``seed + TEST_SEED_OFFSET``,
+    labelled by the oracle), an unfitted symbol, and for ``"global"`` the first ``reference``
+    situations of a seeded permutation of the bank.
+
+    Args:
+        symbol: A registered symbol.
+        pool: Bank size ``N``.
+        test: Test set size ``T``, or ``None`` for no test set (and no oracle).
+        strategy: ``"random"``, ``"local"`` or ``"global"`` (only ``"global"`` has references).
+        reference: Reference situations for ``"global"``.
+        seed: The seed.
+
+    Returns:
+        The setup.
+
+    Raises:
+        UnknownSymbolError: For a symbol that is not registered (or, with a test set, has no
+            oracle).
+    """
+    spec = symbol_spec(symbol)
+    torch.manual_seed(seed)
+    fmap = spec.feature_map()
+    bank = situations(sample_scenes(symbol, pool, seed=seed))
+    X_test = y_test = None
+    if test is not None:
+        tests = situations(sample_scenes(symbol, test, seed=seed + TEST_SEED_OFFSET))
+        X_test = fmap(tests)
+        y_test = torch.tensor([spec.label(s.scene, s.args) for s in tests], dtype=X_test.dtype)
+    ref = None
+    if strategy == "global":
+        g = torch.Generator().manual_seed(seed)
+        idx = torch.randperm(len(bank), generator=g)[:reference].tolist()
+        ref = [bank[i] for i in idx]
+    return LearningSetup(symbol=spec.symbol(), pool=bank, reference=ref, X_test=X_test, y_test=y_test)

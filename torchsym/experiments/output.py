@@ -1,0 +1,51 @@
+"""The experiments' output folder: made once, written as results arrive.
+
+Each experiment writes its rows as soon as they are done (``curves.csv`` per symbol and
+strategy, experiment 2's ``builds.csv`` per query) and keeps ``config.json`` current, so an
+interrupted run keeps what it finished.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from torch import Tensor
+
+from torchsym.errors import InputDataError
+
+__all__ = ["CURVE_COLUMNS", "append_curves", "output_folder", "write_json"]
+
+CURVE_COLUMNS = ("symbol", "strategy", "query", "mean", "std", "runs")
+"""The columns of ``curves.csv``, exactly."""
+
+
+def output_folder(out: str | Path, caller: str) -> Path:
+    """The output folder, made if missing.
+
+    Raises:
+        InputDataError: If the path exists and is not a folder.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputDataError(f"{caller}: output {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def append_curves(path: Path, symbol: str, strategy: str, rates: Tensor) -> None:
+    """Append the mean and std over runs of ``rates`` (``(queries + 1) x R``) to curves.csv."""
+    runs = rates.shape[-1]
+    mean = rates.mean(-1)
+    std = rates.std(-1) if runs > 1 else mean.new_zeros(mean.shape)
+    with open(path, "a", encoding="utf-8") as f:
+        for q in range(rates.shape[0]):
+            f.write(f"{symbol},{strategy},{q},{mean[q]:.6f},{std[q]:.6f},{runs}\n")
+
+
+def write_json(path: Path, obj: dict[str, Any]) -> None:
+    """Write ``obj`` as JSON atomically (a temporary file, then a rename)."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
