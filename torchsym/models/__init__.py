@@ -1,0 +1,55 @@
+r"""Symbol models: the latent-posterior protocol, the GP classifier, adapters for GPyTorch models.
+
+A symbol is ``P(p(o) | s) = Phi(f(x_o))`` with a Gaussian posterior over the latent ``f``; what
+the rest of torchsym needs of a model is :class:`LatentPosterior` (``marginals``,
+``cross_covariance``, ``posterior``).
+
+* :mod:`~torchsym.models.base`: the protocol, the helpers that read a model's optional
+  ``dim`` / ``batch_shape`` / ``cross_covariance_with``, and the feature and label checks.
+* :mod:`~torchsym.models.gp_classifier`: :class:`GPSymbolClassifier`, a whitened variational
+  GP with inducing points at the training inputs, ``E f = W^T m``,
+  ``Cov f = k + W^T (S - I) W`` (the maths is in that module's docstring).
+* :mod:`~torchsym.models.posterior`: the joint posterior as a GPyTorch ``MultivariateNormal``
+  over a covariance operator factorised only on demand, with escalating jitter.
+* :mod:`~torchsym.models.gpytorch`: :class:`GPyTorchPosterior`, any GPyTorch model in eval mode,
+  and :func:`as_latent_posterior`.
+* :mod:`~torchsym.models.persistence`: reading saved classifiers and symbols.
+
+Shapes: inputs ``batch x N x d`` (or ``N x d``), marginals ``batch x N``, covariances
+``batch x N x K`` (``ARCHITECTURE.md``).
+"""
+
+from torchsym.models.base import (
+    LatentPosterior,
+    check_features,
+    check_labels,
+    cross_covariance_fn,
+    model_batch_shape,
+    model_dim,
+)
+from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.models.gpytorch import GPyTorchPosterior, as_latent_posterior
+from torchsym.models.persistence import load_state
+from torchsym.models.posterior import (
+    PosteriorCovariance,
+    joint_posterior,
+    posterior_mvn,
+    safe_cholesky,
+)
+
+__all__ = [
+    "GPSymbolClassifier",
+    "GPyTorchPosterior",
+    "LatentPosterior",
+    "PosteriorCovariance",
+    "as_latent_posterior",
+    "check_features",
+    "check_labels",
+    "cross_covariance_fn",
+    "joint_posterior",
+    "load_state",
+    "model_batch_shape",
+    "model_dim",
+    "posterior_mvn",
+    "safe_cholesky",
+]

@@ -18,8 +18,10 @@ The variational posterior over the whitened inducing values is ``u ~ N(m, S)``; 
 
 which :meth:`GPSymbolClassifier.posterior`, :meth:`~GPSymbolClassifier.marginals` and
 :meth:`~GPSymbolClassifier.cross_covariance` evaluate directly (the same numbers GPyTorch's
-``model(x)`` gives in eval mode, without its mode flag). The predictive probability is
-``Phi(mu / sqrt(1 + s2))``.
+``model(x)`` gives in eval mode, without its mode flag); ``posterior`` holds the covariance
+as a linear operator factorised only on demand (:mod:`torchsym.models.posterior`). The
+predictive probability is ``Phi(mu / sqrt(1 + s2))``. The classifier is a
+:class:`~torchsym.models.base.LatentPosterior`.
 
 Batching: ``fit(X, y)`` with ``X`` of shape ``R x n x d`` and ``y`` of shape ``R x n`` fits
 ``R`` independent classifiers at once (``batch_shape = (R,)``); inputs to the prediction
@@ -41,7 +43,6 @@ from __future__ import annotations
 
 import math
 import os
-import pickle
 from collections.abc import Callable
 from typing import Any
 
@@ -50,60 +51,12 @@ import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-__all__ = ["GPSymbolClassifier", "check_features", "check_labels", "load_state"]
+from torchsym.errors import InputDataError, NotFittedError
+from torchsym.models.base import check_features, check_labels
+from torchsym.models.persistence import load_state
+from torchsym.models.posterior import joint_posterior
 
-
-def check_features(X: Tensor, name: str = "X", d: int | None = None) -> Tensor:
-    """Validate a feature tensor ``... x n x d``: finite, at least 2-D, width ``d``.
-
-    Raises:
-        ValueError: Naming the argument, with the shape found and expected.
-    """
-    if not isinstance(X, Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor, got {type(X).__name__}")
-    if X.dim() < 2:
-        raise ValueError(f"{name} must have shape (... x n x d), got {tuple(X.shape)}")
-    if X.shape[-1] == 0:
-        raise ValueError(f"{name} has no features (shape {tuple(X.shape)})")
-    if d is not None and X.shape[-1] != d:
-        raise ValueError(
-            f"{name} has feature dimension {X.shape[-1]}, expected {d} (shape {tuple(X.shape)})"
-        )
-    if not torch.isfinite(X).all():
-        bad = (~torch.isfinite(X)).nonzero()[0].tolist()
-        raise ValueError(f"{name} contains NaN or inf (first at index {bad})")
-    return X
-
-
-def check_labels(y: Tensor, X: Tensor, name: str = "y") -> Tensor:
-    """Validate labels ``... x n`` in {0, 1} matching ``X`` (``... x n x d``).
-
-    Raises:
-        ValueError: Naming the argument.
-    """
-    if not isinstance(y, Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor, got {type(y).__name__}")
-    if y.shape != X.shape[:-1]:
-        raise ValueError(f"{name} has shape {tuple(y.shape)}, expected {tuple(X.shape[:-1])}")
-    if not ((y == 0) | (y == 1)).all():
-        vals = sorted({float(v) for v in y.flatten().tolist()} - {0.0, 1.0})[:5]
-        raise ValueError(f"{name} must contain only labels 0 and 1, found {vals}")
-    return y
-
-
-def load_state(path: str | os.PathLike[str], fmt: str, what: str) -> dict[str, Any]:
-    """Read a dict saved by torchsym (``weights_only``: no pickled code) and check its format.
-
-    Raises:
-        ValueError: ``"{path}: not a saved {what}"`` for any other file.
-    """
-    try:
-        d = torch.load(path, weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, ValueError) as e:
-        raise ValueError(f"{path}: not a saved {what} ({e})") from None
-    if not isinstance(d, dict) or d.get("format") != fmt:
-        raise ValueError(f"{path}: not a saved {what}")
-    return d
+__all__ = ["GPSymbolClassifier"]
 
 
 class _VariationalGP(gpytorch.models.ApproximateGP):
@@ -202,12 +155,14 @@ class GPSymbolClassifier(torch.nn.Module):
     ) -> None:
         super().__init__()
         if outputscale <= 0:
-            raise ValueError(f"outputscale must be positive, got {outputscale}")
+            raise InputDataError(f"outputscale must be positive, got {outputscale}")
         ls = None if lengthscale is None else torch.as_tensor(lengthscale, dtype=torch.float64)
         if ls is not None and (ls.dim() > 1 or (ls <= 0).any()):
-            raise ValueError(f"lengthscale must be a positive number or vector, got {lengthscale}")
+            raise InputDataError(
+                f"lengthscale must be a positive number or vector, got {lengthscale}"
+            )
         if iterations < 1:
-            raise ValueError(f"iterations must be >= 1, got {iterations}")
+            raise InputDataError(f"iterations must be >= 1, got {iterations}")
         self.config: dict[str, Any] = {
             "lengthscale": None if ls is None else ls.tolist(),
             "outputscale": float(outputscale),
@@ -250,7 +205,7 @@ class GPSymbolClassifier(torch.nn.Module):
 
     def _gp(self) -> _VariationalGP:
         if self.gp is None:
-            raise RuntimeError("GPSymbolClassifier: call fit(X, y) first")
+            raise NotFittedError("GPSymbolClassifier: call fit(X, y) first")
         return self.gp
 
     def _standardize(self, X: Tensor) -> Tensor:
@@ -289,14 +244,17 @@ class GPSymbolClassifier(torch.nn.Module):
             ``self``.
 
         Raises:
-            ValueError: For non-finite features, wrong shapes or labels outside {0, 1}.
+            InputDataError: For non-finite features, wrong shapes or labels outside {0, 1}
+                (a ``ValueError``).
         """
         check_features(X, "X")
         if X.shape[-2] < 1:
-            raise ValueError(f"X must hold at least one labelled situation, got {tuple(X.shape)}")
+            raise InputDataError(
+                f"X must hold at least one labelled situation, got {tuple(X.shape)}"
+            )
         check_labels(y, X, "y")
         if X.dim() > 3:
-            raise ValueError(f"X must be n x d or R x n x d, got {tuple(X.shape)}")
+            raise InputDataError(f"X must be n x d or R x n x d, got {tuple(X.shape)}")
         self._prev_X = getattr(self, "_train_X", None)
         self._train_X = X.detach()
         self._train_y = y.detach().to(X.dtype)
@@ -304,7 +262,7 @@ class GPSymbolClassifier(torch.nn.Module):
         c = self.config
         ls = self._lengthscale(Z)
         if ls.dim() == 1 and ls.numel() not in (1, Z.shape[-1]):
-            raise ValueError(
+            raise InputDataError(
                 f"lengthscale has {ls.numel()} values, expected 1 or d = {Z.shape[-1]}"
             )
         warm = self._warm_start_state(X)
@@ -484,7 +442,7 @@ class GPSymbolClassifier(torch.nn.Module):
         check_features(X, name, self.dim)
         batch = self.batch_shape
         if X.dim() > 2 and X.shape[:-2] != batch:
-            raise ValueError(
+            raise InputDataError(
                 f"{name} has batch shape {tuple(X.shape[:-2])} but the classifier has "
                 f"{tuple(batch)}; give {name} as N x d or {(*batch, 'N', 'd')}"
             )
@@ -555,7 +513,13 @@ class GPSymbolClassifier(torch.nn.Module):
         return cov
 
     def posterior(self, X: Tensor) -> MultivariateNormal:
-        """The joint Gaussian posterior of the latent ``f`` at the inputs.
+        """The joint Gaussian posterior of the latent ``f`` at the inputs, factorised lazily.
+
+        The mean and the variances are those of :meth:`marginals` (GPyTorch's jitter included
+        on the diagonal), the covariance off the diagonal that of :meth:`cross_covariance`; the
+        ``N x N`` covariance is a :class:`~torchsym.models.posterior.PosteriorCovariance`,
+        factorised (with escalating jitter) only to sample or evaluate densities, so that a
+        few thousand inputs in float32 work.
 
         Args:
             X: Features, ``N x d`` or ``R x N x d``.
@@ -563,11 +527,7 @@ class GPSymbolClassifier(torch.nn.Module):
         Returns:
             A ``MultivariateNormal`` with batch shape ``batch`` and event shape ``N``.
         """
-        mean, _ = self.marginals(X)
-        cov = self.cross_covariance(X, X)
-        n = cov.shape[-1]
-        cov = cov + self.config["jitter"] * torch.eye(n, dtype=cov.dtype, device=cov.device)
-        return MultivariateNormal(mean, cov)
+        return joint_posterior(self, X)
 
     def predict_proba(self, X: Tensor) -> Tensor:
         """``P(y = 1 | x, D) = Phi(mu / sqrt(1 + s2))``, shape ``batch x N``."""
@@ -606,7 +566,7 @@ class GPSymbolClassifier(torch.nn.Module):
         """Read a classifier written by :meth:`save` (``weights_only``: no pickled code).
 
         Raises:
-            ValueError: If the file is not a saved classifier.
+            InputDataError: If the file is not a saved classifier (a ``ValueError``).
         """
         return cls.from_state(
             load_state(path, "torchsym.GPSymbolClassifier/1", "GPSymbolClassifier")
@@ -617,10 +577,10 @@ class GPSymbolClassifier(torch.nn.Module):
         """Rebuild a classifier from :meth:`state`.
 
         Raises:
-            ValueError: If ``d`` is not such a state.
+            InputDataError: If ``d`` is not such a state (a ``ValueError``).
         """
         if d.get("format") != "torchsym.GPSymbolClassifier/1":
-            raise ValueError("not a GPSymbolClassifier state")
+            raise InputDataError("not a GPSymbolClassifier state")
         c = d["config"]
         clf = cls(
             None
