@@ -1,4 +1,9 @@
-"""The GP symbol classifier against GPyTorch's own computations, and its contracts."""
+"""The GP symbol classifier against GPyTorch's own computations, and its contracts.
+
+Its LatentPosterior contract at large is checked by torchsym.testing's conformance case
+(tests/torchsym/testing/test_conformance.py); here: the numbers against GPyTorch, fitting,
+persistence, errors, and the lazily factorised posterior.
+"""
 
 import collections
 import math
@@ -9,7 +14,8 @@ import pytest
 import torch
 from torch.testing import assert_close
 
-from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.errors import InputDataError, NotFittedError, TorchsymError
+from torchsym.models import GPSymbolClassifier, PosteriorCovariance
 
 F64 = torch.float64
 
@@ -435,8 +441,9 @@ def test_predict_before_fit_raises():
         lambda: clf.batch_shape,
         lambda: clf.dim,
     ):
-        with pytest.raises(RuntimeError, match=r"call fit\(X, y\) first"):
+        with pytest.raises(NotFittedError, match=r"call fit\(X, y\) first") as e:
             call()
+        assert isinstance(e.value, RuntimeError) and isinstance(e.value, TorchsymError)
 
 
 def test_save_before_fit_raises(tmp_path):
@@ -660,3 +667,49 @@ def test_kernel_equals_the_rbf_formula_and_batch_mismatch_is_an_error():
     assert_close(clf.kernel(A, B), want.expand(2, -1, -1), atol=1e-12, rtol=0)
     with pytest.raises(ValueError, match="X has batch shape \\(5,\\) but the classifier has"):
         clf.predict_proba(_test_points(n=4).expand(5, -1, -1))
+
+
+# ------------------------------------------------------------------ the lazy posterior
+@pytest.mark.parametrize("dtype", [torch.float32, F64])
+@pytest.mark.parametrize(("batch", "N"), [((), 180), ((), 2500), ((2,), 180)])
+def test_posterior_on_a_few_thousand_points(dtype, batch, N):
+    """Regression: posterior() on ~180 float32 points raised torch._C._LinAlgError (a dense
+    covariance factorised at construction). Now nothing is factorised until sampled, and then
+    with escalating jitter."""
+    X, y = _data(n=20, d=3, batch=batch, seed=11, dtype=dtype)
+    clf = GPSymbolClassifier(iterations=40).fit(X, y)
+    Xt = _test_points(n=N, d=3, seed=12).to(dtype)
+    post = clf.posterior(Xt)
+    assert isinstance(post.lazy_covariance_matrix, PosteriorCovariance)
+    assert post.batch_shape == batch and post.event_shape == (N,)
+    mean, var = clf.marginals(Xt)
+    assert_close(post.mean, mean, atol=0, rtol=0)
+    assert_close(post.variance, var, atol=0, rtol=0)
+    s = post.rsample(torch.Size([3]))
+    assert s.shape == (3, *batch, N) and s.dtype == dtype and torch.isfinite(s).all()
+    assert torch.isfinite(post.log_prob(s)).all()
+    cov = post.covariance_matrix
+    cross = clf.cross_covariance(Xt, Xt)
+    off = ~torch.eye(N, dtype=torch.bool)
+    tol = 1e-3 * float(var.max()) if dtype == torch.float32 else 1e-10
+    assert_close(cov[..., off], cross[..., off], atol=tol, rtol=0)
+
+
+def test_posterior_samples_have_the_posterior_covariance():
+    X, y = _data(n=10, seed=13)
+    clf = GPSymbolClassifier(iterations=40).fit(X, y)
+    Xt = _test_points(n=4, seed=14)
+    post = clf.posterior(Xt)
+    torch.manual_seed(0)
+    s = post.sample(torch.Size([20000]))
+    assert_close(s.mean(0), post.mean, atol=0.1, rtol=0)
+    assert_close(torch.cov(s.T), post.covariance_matrix, atol=0.15, rtol=0.05)
+
+
+def test_bad_settings_and_inputs_raise_input_data_error():
+    with pytest.raises(InputDataError):
+        GPSymbolClassifier(outputscale=-1.0)
+    X, y = _data(n=6)
+    with pytest.raises(InputDataError, match="y must contain only labels"):
+        GPSymbolClassifier().fit(X, y + 2)
+    assert issubclass(InputDataError, ValueError)
