@@ -5,7 +5,10 @@
 One classifier fitted on ``n`` labelled ``on`` situations; ``N`` candidates and ``K``
 references from the sampler. Prints the time of ``closed_form``, ``adf`` and ``refit`` (refit
 on ``--refit-N`` candidates, scaled to ``N`` if fewer), the ratios, and how well ADF and refit
-rank the candidates against the closed form (Spearman, and whether the best candidates agree).
+rank the candidates against the closed form (Spearman, and whether the best candidates agree);
+then the time of the joint posterior at the ``N`` candidates (built without a factorisation)
+and of one sample from it (a Cholesky factor with escalating jitter), in float64 and float32.
+Timings live here, not in the tests.
 """
 
 from __future__ import annotations
@@ -17,9 +20,9 @@ import torch
 
 from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
-from torchsym.acquisition.entropy import GlobalEntropyReduction
+from torchsym.acquisition import GlobalEntropyReduction
+from torchsym.models import GPSymbolClassifier
 from torchsym.symbols.features import feature_map, situations
-from torchsym.models.gp_classifier import GPSymbolClassifier
 
 
 def _spearman(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -72,6 +75,15 @@ def main() -> None:
         f"Spearman(closed form, refit) on {m} = {_spearman(s_cf[:m], s_rf):.4f}; "
         f"closed form's best is refit's #{rank_in_refit + 1} of {m}"
     )
+    for dtype in (torch.float64, torch.float32):
+        c = GPSymbolClassifier().fit(X[: a.n].to(dtype), y.to(dtype))
+        Xc = cand.to(dtype)
+        t_post, _ = _time(lambda c=c, Xc=Xc: c.posterior(Xc))
+        t_draw, _ = _time(lambda c=c, Xc=Xc: c.posterior(Xc).sample(), repeat=1)
+        print(
+            f"posterior at N = {a.N} ({str(dtype).removeprefix('torch.')}): {t_post:.3f} s "
+            f"to build, {t_draw:.3f} s to build and draw one sample"
+        )
 
 
 if __name__ == "__main__":

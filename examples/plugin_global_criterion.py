@@ -2,8 +2,10 @@
 
     python examples/plugin_global_criterion.py [OUT_DIR]
 
-Any GPyTorch model in eval mode works: ``global_entropy_reduction`` wraps it to read the joint
-posterior of candidates and references from ``model(X)``.
+Any GPyTorch model in eval mode works: ``global_entropy_reduction`` wraps it
+(``torchsym.models.GPyTorchPosterior``) to read the joint posterior of candidates and references
+from ``model(X)``. To check a model of your own against the contract torchsym relies on,
+subclass ``torchsym.testing.LatentPosteriorTestCase`` in your tests.
 """
 
 import sys
@@ -12,7 +14,8 @@ from pathlib import Path
 import gpytorch
 import torch
 
-from torchsym import global_entropy_reduction, local_entropy
+from torchsym.acquisition import global_entropy_reduction, local_entropy
+from torchsym.models import GPyTorchPosterior
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out")
 out.mkdir(parents=True, exist_ok=True)
@@ -51,4 +54,7 @@ with torch.no_grad():
     h = local_entropy(model, pool)
 best = int(g.argmax())
 print(f"best candidate {pool[best].tolist()}: global {g[best]:.4f}, local {h[best]:.4f}")
-torch.save({"pool": pool, "global": g, "local": h}, out / "scores.pt")
+# the same posterior, jointly at all N candidates: factorised only to draw the samples
+draws = GPyTorchPosterior(model).posterior(pool).sample(torch.Size([3]))  # 3 x N
+print(f"3 draws of f at the {len(pool)} candidates: shape {tuple(draws.shape)}")
+torch.save({"pool": pool, "global": g, "local": h, "draws": draws}, out / "scores.pt")
