@@ -410,7 +410,7 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
     """``torchsym cleanup``: experiment 3 (``torchsym.experiments.cleanup``)."""
     from tqdm import tqdm
 
-    from torchsym.experiments.cleanup import GROUNDINGS, STRATEGIES, run_cleanup_experiment
+    from torchsym.experiments.cleanup import GROUNDING_STRATEGY, GROUNDINGS, run_cleanup_experiment
 
     groundings = _names(a.groundings, list(GROUNDINGS), "--groundings")
     if groundings is None:
@@ -426,7 +426,7 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    learned = len({g for g in groundings if g in STRATEGIES}) * len(set(queries))
+    learned = len({g for g in groundings if g in GROUNDING_STRATEGY}) * len(set(queries))
     per_run = learned + ("oracle" in groundings)
     bars: list[tqdm] = []  # made at the first action, after the arguments are checked
 

@@ -68,7 +68,7 @@ __all__ = [
     "REWARD_COLUMNS",
     "RUN_COLUMNS",
     "SETTING_COLUMNS",
-    "STRATEGIES",
+    "GROUNDING_STRATEGY",
     "Step",
     "explore",
     "learn_inside",
@@ -79,8 +79,8 @@ __all__ = [
 GROUNDINGS = ("active", "random", "oracle", "optimal")
 """The settings of Fig. 5 (``optimal`` is always written)."""
 
-STRATEGIES = {"active": "local", "random": "random"}
-"""The :class:`~torchsym.active.learner.ActiveLearner` strategy of each learned grounding."""
+GROUNDING_STRATEGY = {"active": "local", "random": "random"}
+"""The :class:`~torchsym.active.Learner` strategy of each learned grounding."""
 
 REWARD_COLUMNS = ("grounding", "queries", "step", "mean", "std", "runs")
 """The columns of ``rewards.csv``, exactly."""
@@ -202,7 +202,7 @@ def _check(
         )
     gs = [g for g in dict.fromkeys(groundings) if g != "optimal"]
     qs = sorted(set(int(q) for q in queries))
-    learned = [g for g in gs if g in STRATEGIES]
+    learned = [g for g in gs if g in GROUNDING_STRATEGY]
     if learned and (not qs or qs[0] < 1):
         raise ValueError(f"run_cleanup_experiment: queries must be >= 1, got {list(queries)}")
     for name, v in sizes.items():
@@ -294,7 +294,7 @@ def run_cleanup_experiment(
     out = output_folder(out, "run_cleanup_experiment")
     (out / "rules").mkdir(exist_ok=True)
     noise = noise if noise is not None else CleanupNoise()
-    settings = [(g, q) for g in gs for q in (qs if g in STRATEGIES else [0])]
+    settings = [(g, q) for g in gs for q in (qs if g in GROUNDING_STRATEGY else [0])]
     config: dict[str, Any] = {
         "groundings": gs,
         "queries": qs,
@@ -308,7 +308,7 @@ def run_cleanup_experiment(
         "discount": discount,
         "horizon": horizon,
         "samples": samples,
-        "strategies": {g: STRATEGIES[g] for g in gs if g in STRATEGIES},
+        "strategies": {g: GROUNDING_STRATEGY[g] for g in gs if g in GROUNDING_STRATEGY},
         "explore_any": EXPLORE_ANY,
         "noise": dataclasses.asdict(noise),
         "rule_options": dict(rule_options or {}),
@@ -331,7 +331,7 @@ def run_cleanup_experiment(
         table = sample_scene("cleanup", scene_rng(seed, "cleanup/act", r))
         # 1. the symbols
         symbols: dict[tuple[str, int], str | Symbol] = {("oracle", 0): "oracle"}
-        learned = [g for g in gs if g in STRATEGIES]
+        learned = [g for g in gs if g in GROUNDING_STRATEGY]
         if learned:
             bank = [
                 Situation(s, tuple(s.query.args))  # type: ignore[union-attr]
@@ -341,7 +341,7 @@ def run_cleanup_experiment(
                 )
             ]
             for g in learned:
-                for q, sym in learn_inside(STRATEGIES[g], qs, bank, candidates, seed + r).items():
+                for q, sym in learn_inside(GROUNDING_STRATEGY[g], qs, bank, candidates, seed + r).items():
                     symbols[(g, q)] = sym
         secs["symbols"] = secs.get("symbols", 0.0) + time.perf_counter() - t0
         # 2. one true trajectory, perceived through every grounding

@@ -1,0 +1,132 @@
+"""The tree is the architecture: imports run one way, no cycles, modules of one concept.
+
+Read from the sources with :mod:`ast` (module-level imports only: imports inside functions
+and under ``TYPE_CHECKING`` are how optional and heavy dependencies load lazily).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("scenegen", "kinematics", "torchsym")
+LONG = 700  # lines; kinematics/ is split by another issue
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found: set[str] = set()
+    for node in tree.body:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            continue
+        for sub in [node] if not isinstance(node, ast.Try) else node.body:
+            if isinstance(sub, ast.Import):
+                found.update(a.name for a in sub.names)
+            elif isinstance(sub, ast.ImportFrom) and sub.module and sub.level == 0:
+                found.add(sub.module)
+                found.update(f"{sub.module}.{a.name}" for a in sub.names)
+    return {m for m in found if m.split(".")[0] in PACKAGES}
+
+
+def _resolve(name: str) -> str | None:
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+GRAPH = {
+    mod: {r for r in map(_resolve, _top_level_imports(path)) if r and r != mod}
+    for mod, path in MODULES.items()
+}
+
+
+def test_imports_run_one_way():
+    rank = {"scenegen": 0, "kinematics": 1, "torchsym": 2}
+    bad = []
+    for path in MODULES.values():
+        src = path.read_text(encoding="utf-8")
+        own = rank[path.relative_to(ROOT).parts[0]]
+        for node in ast.walk(ast.parse(src)):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            for n in names:
+                top = n.split(".")[0]
+                if top in rank and rank[top] > own:
+                    bad.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {n}")
+    assert bad == []
+
+
+def test_no_import_cycle():
+    def package_of(mod: str) -> str:
+        return mod.rpartition(".")[0] if MODULES[mod].name != "__init__.py" else mod
+
+    # a package's __init__ importing its own modules is how it re-exports; a cycle through
+    # it is one only if a module of the package imports the package back
+    state: dict[str, int] = {}
+    stack: list[str] = []
+    cycles: list[list[str]] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(GRAPH[m]):
+            if MODULES[n].name == "__init__.py" and m.startswith(n + "."):
+                continue  # a module importing its own package's __init__: re-export order
+            if state.get(n) == 1:
+                cycles.append([*stack[stack.index(n) :], n])
+            elif n not in state:
+                visit(n)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            visit(m)
+    # an __init__ -> its module -> the same __init__ loop is the re-export pattern, not a cycle
+    real = [c for c in cycles if not all(x.startswith(package_of(c[0])) for x in c)]
+    assert real == []
+
+
+@pytest.mark.parametrize("pkg", ["scenegen", "torchsym"])
+def test_no_module_over_700_lines(pkg):
+    long = {
+        str(p.relative_to(ROOT)): n
+        for p in (ROOT / pkg).rglob("*.py")
+        if (n := len(p.read_text(encoding="utf-8").splitlines())) > LONG
+    }
+    assert long == {}
+
+
+def test_every_subpackage_opens_with_a_docstring_and_exports():
+    missing = []
+    for mod, path in MODULES.items():
+        if path.name != "__init__.py":
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        has_all = any(
+            (isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in n.targets))
+            or (isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "__all__")
+            for n in tree.body
+        )
+        if not ast.get_docstring(tree) or not has_all:
+            missing.append(mod)
+    assert missing == []
