@@ -86,7 +86,6 @@ Example:
 
 from __future__ import annotations
 
-import importlib
 import math
 from typing import Any, Literal, NamedTuple
 
@@ -451,22 +450,3 @@ def global_entropy_reduction(
         Expected entropy reductions in nats, ``batch x N``.
     """
     return GlobalEntropyReduction(model, X_ref, method, chunk_size)(X)
-
-
-# --------------------------------------------------------------------------- transitional
-# Names this module held before the re-cut (issue 11), for callers not yet switched to their new
-# homes (torchsym.acquisition, torchsym.models). Remove once no caller imports them from here.
-_MOVED = {
-    "GPyTorchPosterior": "torchsym.models.gpytorch",
-    "as_latent_posterior": "torchsym.models.gpytorch",
-    "RandomScore": "torchsym.acquisition.random",
-    "random_score": "torchsym.acquisition.random",
-    "bivariate_normal_cdf": "torchsym.acquisition.bvn",
-}
-
-
-def __getattr__(name: str) -> Any:
-    """The moved names, from their new modules (transitional)."""
-    if name in _MOVED:
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
