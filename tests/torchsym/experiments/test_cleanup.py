@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from torchsym.experiments.cleanup import REWARD_COLUMNS, RUN_COLUMNS, SETTING_COLUMNS
 from torchsym.cli import main
+from torchsym.experiments.cleanup import REWARD_COLUMNS, RUN_COLUMNS, SETTING_COLUMNS
 from torchsym.relational.rules import parse_rules
 
 TINY = [

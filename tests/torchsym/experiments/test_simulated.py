@@ -5,8 +5,14 @@ import json
 import pytest
 import torch
 
-from torchsym.symbols.data import symbol_data
-from torchsym.experiments.simulated import CURVE_COLUMNS, batched_runs, run_experiment
+from torchsym.errors import InputDataError, UnknownStrategyError
+from torchsym.experiments import CURVE_COLUMNS, batched_runs, run_experiment
+from torchsym.symbols import symbol_classifier, symbol_data
+
+
+def _fast():
+    """The registry's classifier for upright with fewer optimiser steps (a fast, good fit)."""
+    return symbol_classifier("upright", iterations=30, warm_iterations=20)
 
 
 @pytest.fixture(scope="module")
@@ -16,23 +22,26 @@ def upright():
 
 @pytest.mark.parametrize("strategy", ["random", "local", "global"])
 def test_batched_runs_shapes_and_reproducibility(upright, strategy):
-    a = batched_runs(upright, strategy, runs=6, queries=4, candidates=30, references=40, seed=1)
-    b = batched_runs(upright, strategy, runs=6, queries=4, candidates=30, references=40, seed=1)
+    kw = {"runs": 6, "queries": 4, "candidates": 30, "references": 40, "classifier": _fast}
+    a = batched_runs(upright, strategy, seed=1, **kw)
+    b = batched_runs(upright, strategy, seed=1, **kw)
     assert a.shape == (5, 6)
     torch.testing.assert_close(a, b)
     assert ((a >= 0) & (a <= 1)).all()
 
 
 def test_active_beats_random_on_upright(upright):
-    r = batched_runs(upright, "random", runs=40, queries=12, candidates=60, seed=2)
-    loc = batched_runs(upright, "local", runs=40, queries=12, candidates=60, seed=2)
+    kw = {"runs": 40, "queries": 12, "candidates": 60, "seed": 2, "classifier": _fast}
+    r = batched_runs(upright, "random", **kw)
+    loc = batched_runs(upright, "local", **kw)
     assert loc[-1].mean() > r[-1].mean(), (loc[-1].mean(), r[-1].mean())
 
 
 def test_bad_strategy(upright):
-    with pytest.raises(ValueError, match="unknown strategy"):
+    with pytest.raises(UnknownStrategyError, match="unknown strategy") as e:
         batched_runs(upright, "clever", 2, 2)
-    with pytest.raises(ValueError, match="candidates"):
+    assert isinstance(e.value, ValueError)
+    with pytest.raises(InputDataError, match="candidates"):
         batched_runs(upright, "local", 2, 2, candidates=1000)
 
 
@@ -56,3 +65,12 @@ def test_run_experiment_writes_outputs(tmp_path):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["finished"] and cfg["runs"] == 3 and "upright/local" in cfg["seconds"]
     assert (out / "fig2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_run_r_is_the_single_run_seeded_seed_plus_r(upright):
+    """New contract: run ``r`` of a batch is seeded ``seed + r`` (its own generator)."""
+    kw = {"queries": 2, "candidates": 30, "references": 40, "classifier": _fast}
+    rates = batched_runs(upright, "global", runs=2, seed=4, **kw)
+    for r in range(2):
+        single = batched_runs(upright, "global", runs=1, seed=4 + r, **kw)
+        torch.testing.assert_close(rates[:, r], single[:, 0], rtol=0, atol=1e-12)
