@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
+from torchsym.symbols import Symbol
 from torchsym.teach.records import read_session
-from torchsym.symbols.symbol import Symbol
 from torchsym.teach.session import TeachingConfig, open_session
 from torchsym.teach.terminal import parse_answer, run_terminal
 
@@ -72,7 +72,7 @@ def test_the_terminal_teacher_through_its_prompt(tmp_path):
 
 
 def test_end_of_input_stops_and_resume_continues(tmp_path):
-    config = TeachingConfig("on", queries=2, pool=100, candidates=20, reference=20, test=100)
+    config = TeachingConfig(symbol="on", queries=2, pool=100, candidates=20, reference=20, test=100)
     path = tmp_path / "s.jsonl"
     typed = iter(["y"])
 

@@ -6,6 +6,7 @@ after two answers and resumes it. It skips only when playwright or /usr/bin/chro
 missing (``.ci/run`` installs both).
 """
 
+import dataclasses
 import json
 import os
 import queue
@@ -22,21 +23,20 @@ from pathlib import Path
 
 import pytest
 
-from scenegen.oracles import ORACLES
 from torchsym.cli import main
+from torchsym.symbols import SYMBOLS, Symbol
 from torchsym.teach.records import read_session
-from torchsym.symbols.symbol import Symbol
 from torchsym.teach.session import TeachingConfig, TeachingSession, prepare
 from torchsym.teach.web import TeachingServer
 
 SMALL = ["--pool", "150", "--candidates", "30", "--reference", "30", "--test", "150"]
 CHROMIUM = "/usr/bin/chromium"
-SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "images" / "teach_web.png"
+SCREENSHOT = Path(__file__).resolve().parents[3] / "docs" / "images" / "teach_web.png"
 
 
 @pytest.fixture
 def served(tmp_path):
-    config = TeachingConfig("on", queries=2, pool=120, candidates=20, reference=20, test=100)
+    config = TeachingConfig(symbol="on", queries=2, pool=120, candidates=20, reference=20, test=100)
     server = TeachingServer("127.0.0.1", 0)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     session = TeachingSession(prepare(config), config, tmp_path / "s.jsonl")
@@ -122,11 +122,12 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys, monkeypatch, argv, need
     if argv[0] in ("--no-resume-but-exists", "--other-symbol"):
         from torchsym.teach.records import SessionWriter
 
-        cfg = TeachingConfig("close" if argv[0] == "--other-symbol" else "on")
+        cfg = TeachingConfig(symbol="close" if argv[0] == "--other-symbol" else "on")
         SessionWriter(path, header=cfg.header()).close()
         argv = ["--resume"] if argv[0] == "--other-symbol" else []
     if argv and argv[0] == "--no-oracle":
-        monkeypatch.delitem(ORACLES, "on")
+        # adapted: the registry's spec without an oracle (was: scenegen's ORACLES without it)
+        monkeypatch.setitem(SYMBOLS, "on", dataclasses.replace(SYMBOLS["on"], oracle=None))
         argv = []
     before = path.read_bytes() if path.exists() else None
     code = main(["teach", "on", "--session", str(path), "--port", "0", *argv])

@@ -1,5 +1,6 @@
 """Session files: durable appends, a corrupt last line skipped and reported, refusals."""
 
+import dataclasses
 import json
 import logging
 import os
@@ -7,8 +8,10 @@ import re
 
 import pytest
 
+from torchsym.errors import TorchsymError
 from torchsym.teach.records import (
     AnswerRecord,
+    BuildRecord,
     SessionError,
     SessionHeader,
     SessionWriter,
@@ -17,22 +20,25 @@ from torchsym.teach.records import (
 
 
 def _header(symbol="on", features="binary"):
-    return SessionHeader(symbol, features, "global", 0, 200, 50, 50, 200, True, False, 1.0)
+    return SessionHeader(
+        symbol=symbol, features=features, strategy="global", seed=0, pool=200, candidates=50,
+        reference=50, test=200, demo=True, robot=False, created=1.0,
+    )  # fmt: skip
 
 
 def _record(n, answer="yes"):
     return AnswerRecord(
-        n,
-        "query",
-        10 + n,
-        {"objects": []},
-        ("s1", "b1"),
-        (0.5, -1.25, 3.0),
-        answer,
-        100.0 + n,
-        101.0 + n,
-        0.25,
-        0.01,
+        question=n,
+        phase="query",
+        index=10 + n,
+        situation={"objects": []},
+        args=("s1", "b1"),
+        features=(0.5, -1.25, 3.0),
+        answer=answer,
+        asked=100.0 + n,
+        answered=101.0 + n,
+        belief=0.25,
+        gain=0.01,
     )
 
 
@@ -152,7 +158,47 @@ def test_out_of_order_records_are_refused(tmp_path):
 
 
 def test_non_finite_beliefs_are_written_as_null(tmp_path):
-    rec = AnswerRecord(1, "initial", 0, {}, ("s1",), (0.0,), "no", 1.0, 2.0, float("nan"), None)
+    rec = AnswerRecord(
+        question=1, phase="initial", index=0, situation={}, args=("s1",), features=(0.0,),
+        answer="no", asked=1.0, answered=2.0, belief=float("nan"), gain=None,
+    )  # fmt: skip
     d = rec.to_dict()
     assert d["belief"] is None and d["gain"] is None
     assert AnswerRecord.from_dict(json.loads(json.dumps(d))).belief is None
+
+
+def test_records_are_keyword_only_and_session_errors_are_the_packages():
+    with pytest.raises(TypeError):
+        SessionHeader("on", "binary", "global", 0, 200, 50, 50, 200, True)  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        AnswerRecord(1, "query", 0, {}, ("s1",), (0.0,), "no", 1.0, 2.0)  # type: ignore[misc]
+    assert issubclass(SessionError, TorchsymError) and issubclass(SessionError, ValueError)
+    with pytest.raises(ValueError, match="answer must be one of"):
+        dataclasses.replace(_record(1), answer="maybe")
+    with pytest.raises(ValueError, match="phase must be one of"):
+        dataclasses.replace(_record(1), phase="later")
+
+
+def test_a_build_record_round_trips_and_is_checked(tmp_path):
+    build = BuildRecord(
+        planned={"objects": [], "query": None},
+        sensed={"objects": []},
+        operations=4,
+        failed_operations=1,
+        seconds=6.25,
+        feature_error=0.08,
+        rng_state={"bit_generator": "PCG64", "state": {"state": 7, "inc": 3}},
+    )
+    rec = dataclasses.replace(_record(1), build=build)
+    d = json.loads(json.dumps(rec.to_dict()))
+    assert d["build"]["operations"] == 4 and "build" not in _record(1).to_dict()
+    assert AnswerRecord.from_dict(d) == rec
+    path = tmp_path / "s.jsonl"
+    with SessionWriter(path, header=_header()) as w:
+        w.append(rec)
+        w.append(_record(2))
+    back = read_session(path).records
+    assert back[0].build == build and back[1].build is None
+    del d["build"]["rng_state"]
+    with pytest.raises(SessionError, match="build: missing field 'rng_state'"):
+        AnswerRecord.from_dict(d, "line 2")

@@ -8,19 +8,15 @@ import threading
 import pytest
 import torch
 
-from scenegen.oracles import ORACLES
-from scenegen.scene import Scene
-from tests.torchsym.test_robot_learning import noisy
-from torchsym.symbols.calibration import symbol_classifier
-from torchsym.active.learner import ActiveLearner
+from tests.torchsym.fakes import noisy_builder
+from torchsym.active import Learner, OracleTeacher, SituationBank, first_positive
+from torchsym.errors import InputDataError
+from torchsym.symbols import SYMBOLS, Symbol, symbol_spec
 from torchsym.teach.records import SessionError, read_session
-from torchsym.symbols.symbol import Symbol
-from torchsym.active.teachers import OracleTeacher
 from torchsym.teach.session import (
     StaleQuestionError,
     TeachingConfig,
     TeachingSession,
-    object_labels,
     open_session,
     prepare,
 )
@@ -32,22 +28,13 @@ FAST = {"iterations": 30, "warm_iterations": 20}
 
 @pytest.fixture(scope="module")
 def demo_setup():
-    config = TeachingConfig("on", queries=4, **SMALL)
+    config = TeachingConfig(symbol="on", queries=4, **SMALL)
     return config, prepare(config)
 
 
 def _fresh(setup):
     """The same bank with a new, unfitted symbol (a learner refits its symbol in place)."""
-    s = setup.symbol
-    return dataclasses.replace(
-        setup,
-        symbol=Symbol(
-            s.name,
-            s.arity,
-            s.features,
-            symbol_classifier(s.name, iterations=30, warm_iterations=20),
-        ),
-    )
+    return dataclasses.replace(setup, symbol=symbol_spec(setup.symbol.name).symbol(**FAST))
 
 
 def _start(setup, config, path, **kw):
@@ -74,6 +61,7 @@ def test_resume_reproduces_the_model_and_the_next_question(demo_setup, tmp_path)
     cut = 2
     answers = ["yes", "skip", "no", "no", "yes"]  # 4 labels and one skip
     whole = _start(setup, config, tmp_path / "whole.jsonl")
+    assert isinstance(whole.learner, Learner) and whole.robot_source is None
     whole_ids = _answer(whole, answers)
     assert whole.finished and whole.current_question() is None
 
@@ -86,7 +74,7 @@ def test_resume_reproduces_the_model_and_the_next_question(demo_setup, tmp_path)
     _answer(resumed, answers[cut:])
 
     a, b = whole.learner, resumed.learner
-    assert [r.index for r in a.history] == [r.index for r in b.history]
+    assert [int(r.index) for r in a.history] == [int(r.index) for r in b.history]
     torch.testing.assert_close(b.X, a.X, rtol=0, atol=0)
     torch.testing.assert_close(b.y, a.y, rtol=0, atol=0)
     X = setup.X_test
@@ -95,24 +83,25 @@ def test_resume_reproduces_the_model_and_the_next_question(demo_setup, tmp_path)
         torch.tensor([r for _, r in resumed.rates]), torch.tensor([r for _, r in whole.rates])
     )
     # and the question after that, too
-    pa, pb = a.propose(), b.propose()
-    assert pa.index == pb.index
-    torch.testing.assert_close(torch.tensor(pb.score), torch.tensor(pa.score))
+    pa, pb = a.ask(), b.ask()
+    assert int(pa.index) == int(pb.index)
+    torch.testing.assert_close(pb.score, pa.score)
 
 
-def test_demo_session_matches_the_active_learner_answered_by_the_oracle(demo_setup, tmp_path):
+def test_demo_session_matches_the_learner_answered_by_the_oracle(demo_setup, tmp_path):
     config, setup = demo_setup
     session = _start(setup, config, tmp_path / "s.jsonl")
     oracle = OracleTeacher("on")
     s = _fresh(setup)
-    plain = ActiveLearner(
-        s.symbol, "global", s.pool, OracleTeacher("on"), s.reference, config.candidates, seed=0
-    )
+    bank = SituationBank(s.symbol.features(s.pool), s.pool, candidates=config.candidates)
+    plain = Learner(s.symbol, "global", bank, seed=0, reference=s.reference)
+    first_positive(plain, OracleTeacher("on"))
     for _ in range(config.queries):
         q = session.current_question()
-        rec = plain.step()
-        assert q.index == rec.index
-        torch.testing.assert_close(torch.tensor(q.belief), torch.tensor(rec.belief))
+        rec = plain.step(oracle)
+        assert q.index == int(rec.index)
+        torch.testing.assert_close(q.belief, float(rec.proposal.belief))
+        torch.testing.assert_close(q.gain, float(rec.proposal.score))
         session.answer(q.id, "yes" if oracle.label(q.situation) else "no")
     torch.testing.assert_close(
         session.learner.model.predict_proba(setup.X_test), plain.model.predict_proba(setup.X_test)
@@ -130,8 +119,9 @@ def test_answers_count_once_and_stale_answers_are_refused(demo_setup, tmp_path):
         session.answer(q1.id, "no")
     with pytest.raises(StaleQuestionError):
         session.answer("q99-1", "yes")
-    with pytest.raises(ValueError, match="answer must be one of"):
+    with pytest.raises(InputDataError, match="answer must be one of") as e:
         session.answer(session.current_question().id, "maybe")
+    assert isinstance(e.value, ValueError)
     # two tabs answering the same question at once: exactly one counts
     q2 = session.current_question()
     results = []
@@ -167,10 +157,12 @@ def test_the_session_file_holds_what_the_issue_asks(demo_setup, tmp_path):
     (rec,) = read_session(tmp_path / "s.jsonl", "on", "binary").records
     assert (rec.question, rec.phase, rec.index, rec.answer) == (1, "query", q.index, "no")
     assert rec.asked < rec.answered
+    from scenegen.scene import Scene
+
     assert Scene.from_dict(rec.situation).names == q.situation.scene.names
     assert rec.args == q.situation.args
     torch.testing.assert_close(
-        torch.tensor(rec.features, dtype=torch.float64), session.X_pool[q.index]
+        torch.tensor(rec.features, dtype=torch.float64), session.learner.source.X[q.index]
     )
     assert 0.0 < rec.belief < 1.0 and rec.gain == q.gain
     loaded = Symbol.load(tmp_path / "on.pt")
@@ -180,11 +172,16 @@ def test_the_session_file_holds_what_the_issue_asks(demo_setup, tmp_path):
     )
 
 
+def _without_oracle(monkeypatch, name):
+    """The symbol as one only a person can teach (the registry's spec without an oracle)."""
+    monkeypatch.setitem(SYMBOLS, name, dataclasses.replace(SYMBOLS[name], oracle=None))
+
+
 def test_without_demo_the_teacher_gives_the_first_positive_too(tmp_path, monkeypatch):
-    monkeypatch.delitem(ORACLES, "on")  # a symbol without an oracle
-    with pytest.raises(ValueError, match="has no oracle, and demo mode needs one"):
-        TeachingConfig("on", **SMALL)
-    config = TeachingConfig("on", queries=2, demo=False, **SMALL)
+    _without_oracle(monkeypatch, "on")  # adapted: was a monkeypatched scenegen ORACLES
+    with pytest.raises(InputDataError, match="has no oracle, and demo mode needs one"):
+        TeachingConfig(symbol="on", **SMALL)
+    config = TeachingConfig(symbol="on", queries=2, demo=False, **SMALL)
     setup = prepare(config)
     assert setup.X_test is None
     answers = ["no", "skip", "yes", "no", "skip", "yes"]
@@ -204,7 +201,7 @@ def test_without_demo_the_teacher_gives_the_first_positive_too(tmp_path, monkeyp
     resumed = _resume(setup, config, tmp_path / "p.jsonl")
     _answer(resumed, answers[2:])
     torch.testing.assert_close(resumed.learner.X, whole.learner.X, rtol=0, atol=0)
-    X = whole.X_pool[:20]
+    X = whole.learner.source.X[:20]
     torch.testing.assert_close(
         resumed.learner.model.predict_proba(X), whole.learner.model.predict_proba(X)
     )
@@ -216,7 +213,7 @@ def test_a_session_that_does_not_replay_is_refused(demo_setup, tmp_path):
     session = _start(setup, config, path)
     _answer(session, ["yes", "no"])
     session.close()
-    other = TeachingConfig("on", seed=1, **SMALL)
+    other = TeachingConfig(symbol="on", seed=1, **SMALL)
     with pytest.raises(SessionError, match="question 1: the learner asks about situation"):
         TeachingSession(prepare(other), other, path, read_session(path))
     with pytest.raises(SessionError, match="never overwritten"):
@@ -225,17 +222,18 @@ def test_a_session_that_does_not_replay_is_refused(demo_setup, tmp_path):
         open_session(tmp_path / "none.jsonl", config, resume=True)
 
 
-def test_questions_in_words(demo_setup):
-    _, setup = demo_setup
-    sit = setup.pool[0]
-    labels = object_labels(sit.scene)
-    assert len(set(labels.values())) == len(labels)
-    assert all(v.split()[0] in ("ball", "box", "cylinder", "tray") for v in labels.values())
-    from torchsym.teach.session import Question
-
-    q = Question("q1-0", 1, "query", 0, sit, "on", 0.5, 0.1, 0.0)
-    a, b = (labels[n] for n in sit.args)
-    assert q.text == f"Is on({a}, {b}) true here?"
+def test_the_config_is_keyword_only_and_checked():
+    with pytest.raises(TypeError):
+        TeachingConfig("on")  # type: ignore[misc]
+    with pytest.raises(InputDataError, match="queries must be at least 1"):
+        TeachingConfig(symbol="on", queries=0)
+    with pytest.raises(KeyError, match="unknown symbol 'left_of'"):
+        TeachingConfig(symbol="left_of")
+    with pytest.raises(ValueError, match="unknown strategy"):
+        TeachingConfig(symbol="on", strategy="clever")  # type: ignore[arg-type]
+    c = TeachingConfig(symbol="close", seed=4, robot=True)
+    assert c.features == "binary"
+    assert TeachingConfig.from_header(c.header(), queries=7) == dataclasses.replace(c, queries=7)
 
 
 # ------------------------------------------------------------------------------ the robot
@@ -251,14 +249,14 @@ class CountingBuilder:
 
     def __call__(self, robot, scene, target, noise=None, rng=None):
         self.calls += 1
-        result = noisy(robot, scene, target, noise, rng)
+        result = noisy_builder(robot, scene, target, noise, rng)
         result.operations = [1, 2]
         return result
 
 
 @pytest.fixture(scope="module")
 def robot_setup():
-    config = TeachingConfig("close", queries=3, robot=True, **ROBOT)
+    config = TeachingConfig(symbol="close", queries=3, robot=True, **ROBOT)
     return config, prepare(config)
 
 
@@ -277,6 +275,7 @@ def test_a_robot_session_asks_about_built_scenes_and_resumes_exactly(robot_setup
     whole = _robot(setup, config, tmp_path / "whole.jsonl")
     q = whole.current_question()
     assert q.build is not None and q.situation is q.build.built and q.phase == "query"
+    assert q.proposal is not None and q.proposal.build is q.build
     out = io.StringIO()
     assert ask(whole, q, read=lambda _: "y", out=out, pictures=False) == "yes"
     assert "the robot built this in 2 operations (1 failed" in out.getvalue()
@@ -297,12 +296,12 @@ def test_a_robot_session_asks_about_built_scenes_and_resumes_exactly(robot_setup
         assert r.build.planned == q.build.planned.scene.to_dict()
         assert r.build.planned != r.situation and r.build.feature_error > 0
         torch.testing.assert_close(
-            torch.tensor(r.features, dtype=torch.float64), q.build.features, rtol=0, atol=0
+            torch.tensor(r.features, dtype=torch.float64), q.offer.features, rtol=0, atol=0
         )
-        torch.testing.assert_close(torch.tensor(r.belief), torch.tensor(q.belief))
+        torch.testing.assert_close(r.belief, q.belief)
         assert r.gain == q.gain and r.asked <= r.answered
     # the learner learned the sensed features of the labelled builds (the skip: nothing)
-    sensed = [q.build.features for q, a in zip(whole_qs, answers, strict=True) if a != "skip"]
+    sensed = [q.offer.features for q, a in zip(whole_qs, answers, strict=True) if a != "skip"]
     torch.testing.assert_close(whole.learner.X[1:], torch.stack(sensed), rtol=0, atol=0)
     assert whole.learner.y.tolist() == [1.0, 1.0, 0.0, 1.0]
 
@@ -315,15 +314,16 @@ def test_a_robot_session_asks_about_built_scenes_and_resumes_exactly(robot_setup
     q3 = resumed.current_question()
     assert q3.number == 3 and q3.id == whole_qs[2].id
     assert q3.situation.scene.to_dict() == whole_qs[2].situation.scene.to_dict()
-    torch.testing.assert_close(q3.build.features, whole_qs[2].build.features, rtol=0, atol=0)
+    torch.testing.assert_close(q3.offer.features, whole_qs[2].offer.features, rtol=0, atol=0)
     _answer(resumed, answers[2:])
     a, b = whole.learner, resumed.learner
     torch.testing.assert_close(b.X, a.X, rtol=0, atol=0)
     torch.testing.assert_close(
         b.model.predict_proba(setup.X_test), a.model.predict_proba(setup.X_test)
     )
-    assert b.scene.to_dict() == a.scene.to_dict()
-    assert b.rng.bit_generator.state == a.rng.bit_generator.state
+    sa, sb = whole.robot_source, resumed.robot_source
+    assert sb.scene.to_dict() == sa.scene.to_dict()
+    assert sb.rng.bit_generator.state == sa.rng.bit_generator.state
 
 
 def test_a_robot_session_that_does_not_replay_is_refused(robot_setup, tmp_path):
@@ -339,7 +339,7 @@ def test_a_robot_session_that_does_not_replay_is_refused(robot_setup, tmp_path):
     bad.write_text("\n".join([*lines[:2], json.dumps(rec)]) + "\n")
     with pytest.raises(SessionError, match="line 3, question 2: the recorded features differ"):
         _robot(setup, config, bad, resume=True)
-    other = TeachingConfig("close", queries=3, robot=True, seed=1, **ROBOT)
+    other = TeachingConfig(symbol="close", queries=3, robot=True, seed=1, **ROBOT)
     with pytest.raises(SessionError, match=r"line 2, question 1: .*cannot be replayed"):
         TeachingSession(
             _fresh(prepare(other)), other, path, read_session(path), robot=object(),
@@ -348,7 +348,7 @@ def test_a_robot_session_that_does_not_replay_is_refused(robot_setup, tmp_path):
 
 
 def test_a_robot_session_without_demo_starts_from_the_teachers_yes(tmp_path):
-    config = TeachingConfig("close", queries=2, robot=True, demo=False, **ROBOT)
+    config = TeachingConfig(symbol="close", queries=2, robot=True, demo=False, **ROBOT)
     setup = prepare(config)
     answers = ["no", "skip", "yes", "no", "yes"]
     whole = _robot(setup, config, tmp_path / "w.jsonl")
@@ -366,7 +366,7 @@ def test_a_robot_session_without_demo_starts_from_the_teachers_yes(tmp_path):
     resumed = _robot(setup, config, tmp_path / "p.jsonl", resume=True)
     _answer(resumed, answers[4:])
     torch.testing.assert_close(resumed.learner.X, whole.learner.X, rtol=0, atol=0)
-    X = whole.X_pool[:20]
+    X = setup.symbol.features(setup.pool[:20])
     torch.testing.assert_close(
         resumed.learner.model.predict_proba(X), whole.learner.model.predict_proba(X)
     )
