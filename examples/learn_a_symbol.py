@@ -6,33 +6,29 @@ python examples/learn_a_symbol.py [OUT_DIR]
 import sys
 from pathlib import Path
 
-import torch
-
-from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
-from torchsym import (
-    ActiveLearner,
+from torchsym.active import (
+    Learner,
     OracleTeacher,
-    Symbol,
+    SituationBank,
     classification_rate,
-    feature_map,
-    situations,
-    symbol_classifier,
+    first_positive,
 )
+from torchsym.symbols import labelled, situations, symbol_spec
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out")
 out.mkdir(parents=True, exist_ok=True)
 
-fmap = feature_map("unary")  # upright is unary: centre, size, tilt of the main axis
-bank = situations(sample_scenes("upright", 400, seed=0))  # candidates to ask about
-test = situations(sample_scenes("upright", 400, seed=1))  # for measuring, never asked
-X_test = fmap(test)
-y_test = torch.tensor([holds("upright", s.scene, *s.args) for s in test], dtype=X_test.dtype)
+symbol = symbol_spec("upright").symbol()  # unary features, calibrated kernel, unfitted
+pool = situations(sample_scenes("upright", 400, seed=0))  # candidates to ask about
+X_test, y_test = labelled("upright", 400, seed=1)  # for measuring, never asked
 
-symbol = Symbol("upright", 1, fmap, symbol_classifier("upright"))  # calibrated kernel
-learner = ActiveLearner(symbol, "global", bank, OracleTeacher("upright"), candidates=100)
+teacher = OracleTeacher("upright")
+bank = SituationBank(symbol.features(pool), pool, candidates=100)
+learner = Learner(symbol, "global", bank, seed=0)
+first_positive(learner, teacher)  # the paper's learner starts from one situation that holds
 for q in range(1, 11):
-    rec = learner.step()
+    rec = learner.step(teacher)  # ask, the teacher labels, tell
     rate = float(classification_rate(symbol.classifier, X_test, y_test))
     print(f"query {q:2d}: {'yes' if rec.label else 'no '}  test rate {rate:.3f}")
 
