@@ -30,8 +30,9 @@ def close_pool():
 
 
 def _symbol(name="close"):
+    """The old tests' uncalibrated classifier, with few steps: nothing here needs a good fit."""
     fmap = feature_map("binary" if name != "upright" else "unary")
-    return Symbol(name, fmap.arity, fmap, GPSymbolClassifier(iterations=60))
+    return Symbol(name, fmap.arity, fmap, GPSymbolClassifier(iterations=30, warm_iterations=20))
 
 
 def _learner(pool, strategy, seed=0, candidates=200, symbol=None):
