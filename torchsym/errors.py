@@ -10,6 +10,7 @@ from __future__ import annotations
 __all__ = [
     "InputDataError",
     "NotFittedError",
+    "NumericalError",
     "PoolExhaustedError",
     "RelationalError",
     "TorchsymError",
@@ -50,3 +51,8 @@ class RelationalError(TorchsymError, ValueError):
 
     The message says where (``"transition 3, action: ..."``, ``"line 7: ..."``).
     """
+
+
+class NumericalError(TorchsymError, RuntimeError):
+    """A computation that cannot be done in floating point (e.g. a covariance that stays
+    indefinite with the largest jitter)."""

@@ -4,7 +4,8 @@ Pool-based active learning (Kulick et al., IJCAI 2013, Sec. 3.2): score ``N`` ca
 situations, ``batch x N x d`` in, ``batch x N`` out, and ask about the best.
 
 * :mod:`~torchsym.acquisition.base`: :class:`AcquisitionFunction` (BoTorch-style, one abstract
-  ``forward``), the input check, and the one strategy registry (:data:`Strategy`,
+  ``forward``) and the input check.
+* :mod:`~torchsym.acquisition.registry`: the one strategy registry (:data:`Strategy`,
   :data:`STRATEGIES`, :func:`make_acquisition`, :func:`check_strategy`).
 * :mod:`~torchsym.acquisition.random`: :class:`RandomScore`, the baseline (one generator, or one
   per batch member).
@@ -19,14 +20,7 @@ situations, ``batch x N x d`` in, ``batch x N`` out, and ask about the best.
 Models are any :class:`~torchsym.models.base.LatentPosterior` or GPyTorch model.
 """
 
-from torchsym.acquisition.base import (
-    STRATEGIES,
-    AcquisitionFunction,
-    Strategy,
-    check_inputs,
-    check_strategy,
-    make_acquisition,
-)
+from torchsym.acquisition.base import AcquisitionFunction, check_inputs
 from torchsym.acquisition.bvn import bivariate_normal_cdf
 from torchsym.acquisition.entropy import (
     GlobalEntropyReduction,
@@ -38,6 +32,7 @@ from torchsym.acquisition.entropy import (
     probit_mutual_information,
 )
 from torchsym.acquisition.random import RandomScore, random_score
+from torchsym.acquisition.registry import STRATEGIES, Strategy, check_strategy, make_acquisition
 
 __all__ = [
     "STRATEGIES",

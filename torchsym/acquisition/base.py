@@ -1,4 +1,4 @@
-"""The acquisition-function base class, the input check, and the one strategy registry.
+"""The acquisition-function base class and the input check.
 
 :class:`AcquisitionFunction` follows BoTorch's ``botorch/acquisition/acquisition.py``: a
 :class:`torch.nn.Module` whose only abstract method is :meth:`~AcquisitionFunction.forward`,
@@ -8,47 +8,22 @@ where ``batch`` is the model's batch shape broadcast with that of the inputs. Th
 :func:`~torchsym.models.gpytorch.as_latent_posterior`); inputs are checked in one place,
 :func:`check_inputs`, whose messages name the argument and print the actual and the expected
 shape.
-
-The strategy registry: a strategy is a name (:data:`Strategy`, the choices in
-:data:`STRATEGIES`) that :func:`make_acquisition` turns into an acquisition function for the
-current model: ``"random"`` (:class:`~torchsym.acquisition.random.RandomScore`, the baseline),
-``"local"`` (:class:`~torchsym.acquisition.entropy.LocalEntropy`, the paper's eq. 4) and
-``"global"`` (:class:`~torchsym.acquisition.entropy.GlobalEntropyReduction`, eqs. 2-3).
-:func:`check_strategy` validates a name from the command line.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Literal, get_args
 
 import torch
 from gpytorch.models import GP
 from torch import Tensor
 
-from torchsym.errors import InputDataError, UnknownStrategyError
+from torchsym.errors import InputDataError
 from torchsym.models.base import LatentPosterior, model_dim
 from torchsym.models.gpytorch import as_latent_posterior
 
-if TYPE_CHECKING:
-    from torchsym.acquisition.entropy import Method
-
-__all__ = [
-    "STRATEGIES",
-    "AcquisitionFunction",
-    "Strategy",
-    "check_inputs",
-    "check_strategy",
-    "make_acquisition",
-]
-
-Strategy = Literal["random", "local", "global"]
-"""The name of a query strategy."""
-
-STRATEGIES: tuple[Strategy, ...] = get_args(Strategy)
-"""The strategies :func:`make_acquisition` knows, in that order."""
-
+__all__ = ["AcquisitionFunction", "check_inputs"]
 
 def check_inputs(X: Tensor, name: str, d: int | None, what: str = "pool") -> Tensor:
     """Validate ``batch x N x d`` inputs: a tensor, at least 2-D, width ``d``, non-empty, finite.
@@ -126,63 +101,3 @@ class AcquisitionFunction(torch.nn.Module, ABC):
             InputDataError: See :func:`check_inputs` (a ``ValueError``).
         """
         return check_inputs(X, name, model_dim(self.model), what)
-
-
-def check_strategy(name: str) -> Strategy:
-    """``name`` as a :data:`Strategy`, if it is one.
-
-    Args:
-        name: A strategy name, e.g. from the command line.
-
-    Returns:
-        The name.
-
-    Raises:
-        UnknownStrategyError: Naming the choices (a ``ValueError``).
-
-    Example:
-        >>> check_strategy("global")
-        'global'
-    """
-    for s in STRATEGIES:
-        if name == s:
-            return s
-    raise UnknownStrategyError(f"unknown strategy {name!r}; expected one of {STRATEGIES}")
-
-
-def make_acquisition(
-    strategy: Strategy,
-    model: LatentPosterior | GP,
-    reference_X: Tensor | None = None,
-    generator: torch.Generator | Sequence[torch.Generator] | None = None,
-    method: Method = "closed_form",
-) -> AcquisitionFunction:
-    """The acquisition function of a named strategy for the current model.
-
-    Args:
-        strategy: ``"random"``, ``"local"`` or ``"global"`` (:data:`STRATEGIES`).
-        model: The current model (batch shape ``batch``).
-        reference_X: References for ``"global"``, ``K x d`` (or ``batch x K x d``).
-        generator: Random generator for ``"random"``: one, or one per batch member (see
-            :class:`~torchsym.acquisition.random.RandomScore`).
-        method: The :class:`~torchsym.acquisition.entropy.GlobalEntropyReduction` method.
-
-    Returns:
-        The acquisition function.
-
-    Raises:
-        UnknownStrategyError: For an unknown strategy, naming the choices (a ``ValueError``).
-        InputDataError: For ``"global"`` without references (a ``ValueError``).
-    """
-    # imported here: the implementations import this module for their base class
-    from torchsym.acquisition.entropy import GlobalEntropyReduction, LocalEntropy
-    from torchsym.acquisition.random import RandomScore
-
-    strategy = check_strategy(strategy)
-    if strategy == "random":
-        return RandomScore(model, generator=generator)
-    if strategy == "local":
-        return LocalEntropy(model)
-    if reference_X is None:
-        raise InputDataError("make_acquisition(): 'global' needs reference_X")
-    return GlobalEntropyReduction(model, reference_X, method=method)

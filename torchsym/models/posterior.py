@@ -33,7 +33,7 @@ from linear_operator.operators import (
 from linear_operator.utils.memoize import cached
 from torch import Tensor
 
-from torchsym.errors import InputDataError
+from torchsym.errors import InputDataError, NumericalError
 
 __all__ = [
     "MAX_TRIES",
@@ -65,8 +65,8 @@ def safe_cholesky(A: Tensor, max_tries: int = MAX_TRIES) -> Tensor:
         ``L`` with ``L L^T = A + diag(jitter)``, ``batch x N x N``.
 
     Raises:
-        InputDataError: If ``A`` holds NaN or inf, or is not positive definite even with the
-            largest jitter.
+        InputDataError: If ``A`` holds NaN or inf.
+        NumericalError: If ``A`` is not positive definite even with the largest jitter.
 
     Example:
         >>> import torch
@@ -90,7 +90,7 @@ def safe_cholesky(A: Tensor, max_tries: int = MAX_TRIES) -> Tensor:
         if not info.any():
             return L
     largest = first * 10 ** (max_tries - 1)
-    raise InputDataError(
+    raise NumericalError(
         f"covariance is not positive definite even with a jitter of {largest:.0e} times its "
         "mean diagonal"
     )

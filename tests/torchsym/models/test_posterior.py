@@ -5,7 +5,7 @@ import pytest
 import torch
 from torch.testing import assert_close
 
-from torchsym.errors import InputDataError
+from torchsym.errors import InputDataError, NumericalError
 from torchsym.models import PosteriorCovariance, joint_posterior, posterior_mvn, safe_cholesky
 from torchsym.testing import index_inputs, random_indexed_gaussian
 
@@ -42,7 +42,7 @@ def test_safe_cholesky_refuses_nan_and_indefinite_matrices():
     A[2, 1] = float("nan")
     with pytest.raises(InputDataError, match="NaN"):
         safe_cholesky(A)
-    with pytest.raises(InputDataError, match="not positive definite"):
+    with pytest.raises(NumericalError, match="not positive definite"):
         safe_cholesky(-torch.eye(3, dtype=F64))
 
 
