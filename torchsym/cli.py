@@ -213,8 +213,14 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 def _cmd_learn(a: argparse.Namespace) -> int:
     import time
 
-    from torchsym.active import Learner, OracleTeacher, SituationBank, first_positive
-    from torchsym.active import classification_rate, learning_setup
+    from torchsym.active import (
+        Learner,
+        OracleTeacher,
+        SituationBank,
+        classification_rate,
+        first_positive,
+        learning_setup,
+    )
 
     out = a.output or f"{a.symbol}.pt"
     t0 = time.perf_counter()

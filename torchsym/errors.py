@@ -54,5 +54,7 @@ class RelationalError(TorchsymError, ValueError):
 
 
 class NumericalError(TorchsymError, RuntimeError):
-    """A computation that cannot be done in floating point (e.g. a covariance that stays
-    indefinite with the largest jitter)."""
+    """A computation that cannot be done in floating point.
+
+    E.g. a covariance that stays indefinite with the largest jitter.
+    """

@@ -23,7 +23,8 @@ START_SEED_OFFSET = 5_000_011
 """The robot's default start scenes are sampled with ``seed + START_SEED_OFFSET``."""
 
 REFERENCE_SEED_OFFSET = 7_000_001
-"""The robot's default references (``"global"``) are sampled with ``seed + REFERENCE_SEED_OFFSET``."""
+"""The robot's default references (``"global"``) are sampled with
+``seed + REFERENCE_SEED_OFFSET``."""
 
 CANDIDATE_SEED_STRIDE = 100_003
 """The robot's candidate draws: build ``b`` of a run with seed ``s`` samples with

@@ -32,12 +32,45 @@ LEARN = [
     ["upright", "--strategy", "random"],
 ]
 for args in LEARN:
-    out = sh("torchsym", "learn", *args, "--queries", "4", "--pool", "200", "--candidates", "30",
-             "--reference", "30", "--test", "200", "-o", f"{args[0]}.pt")
+    out = sh(
+        "torchsym",
+        "learn",
+        *args,
+        "--queries",
+        "4",
+        "--pool",
+        "200",
+        "--candidates",
+        "30",
+        "--reference",
+        "30",
+        "--test",
+        "200",
+        "-o",
+        f"{args[0]}.pt",
+    )
     lines = [ln for ln in out.splitlines() if ln.startswith("query")]
     pins["learn " + " ".join(args)] = lines
-sh("torchsym", "cleanup", "--runs", "2", "--queries", "4", "--actions", "3", "--transitions", "20",
-   "--pool", "200", "--candidates", "20", "--samples", "50", "-o", "cl")
+sh(
+    "torchsym",
+    "cleanup",
+    "--runs",
+    "2",
+    "--queries",
+    "4",
+    "--actions",
+    "3",
+    "--transitions",
+    "20",
+    "--pool",
+    "200",
+    "--candidates",
+    "20",
+    "--samples",
+    "50",
+    "-o",
+    "cl",
+)
 for name in ("rewards.csv", "runs.csv"):
     pins["cleanup " + name] = (WORK / "cl" / name).read_text().splitlines()
 
@@ -46,8 +79,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from tests.torchsym.test_robot_learning import noisy  # noqa: E402
 from torchsym.experiments import run_robot_experiment  # noqa: E402
 
-run_robot_experiment(WORK / "rob", symbols=("close", "on"), runs=2, queries=3, test=200,
-                     candidates=8, seed=3, robot=object(), builder=noisy)
+run_robot_experiment(
+    WORK / "rob",
+    symbols=("close", "on"),
+    runs=2,
+    queries=3,
+    test=200,
+    candidates=8,
+    seed=3,
+    robot=object(),
+    builder=noisy,
+)
 with open(WORK / "rob" / "builds.csv") as f:
     pins["robot builds.csv"] = [
         {k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)
@@ -55,12 +97,14 @@ with open(WORK / "rob" / "builds.csv") as f:
 pins["robot curves.csv"] = (WORK / "rob" / "curves.csv").read_text().splitlines()
 
 # teaching sessions in demo mode, answered by the oracle
-from scenegen.oracles import ORACLES  # noqa: E402
 from torchsym.teaching import TeachingConfig, TeachingSession, open_session, prepare  # noqa: E402
 
+from scenegen.oracles import ORACLES  # noqa: E402
+
 for robot in (False, True):
-    config = TeachingConfig("close", queries=4, pool=150, candidates=20, reference=20, test=150,
-                            seed=2, robot=robot)
+    config = TeachingConfig(
+        "close", queries=4, pool=150, candidates=20, reference=20, test=150, seed=2, robot=robot
+    )
     path = WORK / f"session-{'robot' if robot else 'bank'}.jsonl"
     path.unlink(missing_ok=True)
     config, prev = open_session(path, config, resume=False)
@@ -75,8 +119,7 @@ for robot in (False, True):
         s.answer(q.id, a)
     s.close()
     key = "session robot" if robot else "session bank"
-    pins[key] = {"answers": answers, "rates": s.rates,
-                 "records": path.read_text().splitlines()}
+    pins[key] = {"answers": answers, "rates": s.rates, "records": path.read_text().splitlines()}
     (OUT / path.name).write_text(path.read_text())
 
 (OUT / "pins.json").write_text(json.dumps(pins, indent=1) + "\n")

@@ -110,8 +110,9 @@ def _timeless(line: str) -> dict:
 @pytest.mark.slow
 def test_experiment_1_curves_agree_with_the_old_ones_within_noise(in_tmp):
     """200 runs per curve: mean rates over queries 1-8 within 3 standard errors of the old."""
-    main(["experiment", "--symbols", "on,close", "--runs", "200", "--queries", "8", "--bank",
-          "1000", "--test", "1000", "--candidates", "50", "--references", "50", "-o", "e1"])  # fmt: skip
+    main(["experiment", "--symbols", "on,close", "--runs", "200", "--queries", "8",
+          "--bank", "1000", "--test", "1000", "--candidates", "50", "--references", "50",
+          "-o", "e1"])  # fmt: skip
 
     def table(path: Path) -> dict[tuple[str, str], list[tuple[float, float]]]:
         out: dict[tuple[str, str], list[tuple[float, float]]] = {}
@@ -130,4 +131,3 @@ def test_experiment_1_curves_agree_with_the_old_ones_within_noise(in_tmp):
         m_new = sum(m for m, _ in new[key]) / len(new[key])
         se = math.sqrt(sum(s**2 for _, s in old[key] + new[key]) / len(old[key]) / 200)
         assert abs(m_new - m_old) < 3 * se, (key, m_old, m_new, se)
-

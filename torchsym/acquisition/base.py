@@ -13,7 +13,6 @@ shape.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
 
 import torch
 from gpytorch.models import GP
@@ -24,6 +23,7 @@ from torchsym.models.base import LatentPosterior, model_dim
 from torchsym.models.gpytorch import as_latent_posterior
 
 __all__ = ["AcquisitionFunction", "check_inputs"]
+
 
 def check_inputs(X: Tensor, name: str, d: int | None, what: str = "pool") -> Tensor:
     """Validate ``batch x N x d`` inputs: a tensor, at least 2-D, width ``d``, non-empty, finite.

@@ -16,6 +16,7 @@ Implementations:
   set of ``torchsym learn`` and ``torchsym teach``.
 """
 
+from torchsym.active.bank import SituationBank
 from torchsym.active.base import (
     Build,
     CandidateSource,
@@ -25,7 +26,6 @@ from torchsym.active.base import (
     Query,
     Teacher,
 )
-from torchsym.active.bank import SituationBank
 from torchsym.active.learner import Learner, NoPositiveError, classification_rate, first_positive
 from torchsym.active.robot import ReplayMismatchError, RobotSource, robot_references
 from torchsym.active.setup import LearningSetup, learning_setup

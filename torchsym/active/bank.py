@@ -124,7 +124,9 @@ class SituationBank:
                 f"{tuple(self.batch_shape)}"
             )
         if bool(((index < 0) | (index >= len(self))).any()):
-            raise InputDataError(f"SituationBank.offer: index {index.tolist()} outside 0..{len(self) - 1}")
+            raise InputDataError(
+                f"SituationBank.offer: index {index.tolist()} outside 0..{len(self) - 1}"
+            )
         situation = None
         if self.situations is not None and self.runs is None:
             situation = self.situations[int(index)]
@@ -181,9 +183,7 @@ class SituationBank:
         rows = torch.arange(avail.shape[0], device=avail.device)
         flat = index.reshape(-1)
         if not bool(avail[rows, flat].all()):
-            raise InputDataError(
-                f"situation {index.tolist()} of the bank was already asked about"
-            )
+            raise InputDataError(f"situation {index.tolist()} of the bank was already asked about")
         avail[rows, flat] = False
 
     def reference(self, generator: Generators, needed: bool = True) -> Tensor:

@@ -196,8 +196,7 @@ class Learner:
         self._check_free("ask")
         if not self._y:
             raise NotFittedError(
-                "Learner.ask(): no label yet; tell a first example (Learner.show, "
-                "first_positive)"
+                "Learner.ask(): no label yet; tell a first example (Learner.show, first_positive)"
             )
         X, handle = self.source.draw(self.generator)
         scores = self.acquisition()(X)  # batch x C

@@ -24,7 +24,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -38,6 +38,10 @@ from torchsym.active.base import Build, Generators, Offer
 from torchsym.errors import InputDataError, TorchsymError
 from torchsym.seeds import REFERENCE_SEED_OFFSET, START_SEED_OFFSET, robot_candidate_seed
 from torchsym.symbols.features import FeatureMap, Situation, situations
+
+if TYPE_CHECKING:
+    from kinematics import Robot
+    from kinematics.execution import NoiseModel
 
 __all__ = [
     "FACE_DRAWS",
@@ -128,10 +132,10 @@ class RobotSource:
         features: FeatureMap,
         *,
         start: Scene | None = None,
-        robot: Any = None,
+        robot: Robot | None = None,
         candidates: int = 50,
         reference: Sequence[Situation] | None = None,
-        noise: Any = None,
+        noise: NoiseModel | None = None,
         seed: int = 0,
         builder: Builder | None = None,
         keep_faces: bool = False,
@@ -254,8 +258,11 @@ class RobotSource:
             yield self.offer(Situation(scene, tuple(scene.query.args)))  # type: ignore[union-attr]
 
     def commit(self, offer: Offer, label: Tensor | None) -> None:
-        """A build leaves its scene on the table, answered or skipped; a shown scene where
-        the symbol holds becomes the table when none is there yet."""
+        """Take an answered or skipped offer: the robot's table changes.
+
+        A build leaves its scene on the table, answered or skipped; a shown scene where the
+        symbol holds becomes the table when none is there yet.
+        """
         if offer.build is not None:
             self.scene = offer.build.built.scene  # the robot really moved the objects
         elif self.scene is None and label is not None and bool(label) and offer.situation:

@@ -83,4 +83,6 @@ def learning_setup(
         g = torch.Generator().manual_seed(seed)
         idx = torch.randperm(len(bank), generator=g)[:reference].tolist()
         ref = [bank[i] for i in idx]
-    return LearningSetup(symbol=spec.symbol(), pool=bank, reference=ref, X_test=X_test, y_test=y_test)
+    return LearningSetup(
+        symbol=spec.symbol(), pool=bank, reference=ref, X_test=X_test, y_test=y_test
+    )

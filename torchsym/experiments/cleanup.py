@@ -58,17 +58,17 @@ from torchsym.cleanup.world import (
 )
 from torchsym.experiments.output import output_folder, write_json
 from torchsym.experiments.plots import plot_fig5
-from torchsym.symbols.features import Situation
 from torchsym.relational.atoms import Atom, Transition
+from torchsym.symbols.features import Situation
 from torchsym.symbols.symbol import Symbol
 
 __all__ = [
     "EXPLORE_ANY",
     "GROUNDINGS",
+    "GROUNDING_STRATEGY",
     "REWARD_COLUMNS",
     "RUN_COLUMNS",
     "SETTING_COLUMNS",
-    "GROUNDING_STRATEGY",
     "Step",
     "explore",
     "learn_inside",
@@ -221,8 +221,8 @@ def _check(
 def _relational() -> tuple[Any, Any, Any]:
     """``learn_rules``, ``PRADA``, ``AtomCountReward`` (a clear error while they are missing)."""
     try:
-        from torchsym.relational.rule_learning import learn_rules
         from torchsym.relational.prada import PRADA, AtomCountReward
+        from torchsym.relational.rule_learning import learn_rules
     except ImportError as e:
         raise ValueError(
             f"run_cleanup_experiment: the relational learner or planner is missing ({e})"
@@ -341,7 +341,9 @@ def run_cleanup_experiment(
                 )
             ]
             for g in learned:
-                for q, sym in learn_inside(GROUNDING_STRATEGY[g], qs, bank, candidates, seed + r).items():
+                for q, sym in learn_inside(
+                    GROUNDING_STRATEGY[g], qs, bank, candidates, seed + r
+                ).items():
                     symbols[(g, q)] = sym
         secs["symbols"] = secs.get("symbols", 0.0) + time.perf_counter() - t0
         # 2. one true trajectory, perceived through every grounding

@@ -12,7 +12,7 @@ import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
@@ -32,6 +32,9 @@ from torchsym.experiments.plots import plot_fig3
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols.data import labelled
 from torchsym.symbols.registry import symbol_spec
+
+if TYPE_CHECKING:
+    from kinematics import Robot
 
 __all__ = ["BUILD_COLUMNS", "run_robot_experiment"]
 
@@ -78,12 +81,12 @@ def run_robot_experiment(
     test: int = 5000,
     candidates: int = 30,
     seed: int = 0,
-    robot: Any = None,
+    robot: Robot | None = None,
     builder: Callable[..., Any] | None = None,
     progress: Callable[[str, str, int], None] | None = None,
     keep_faces: bool = False,
 ) -> Path:
-    """Experiment 2 in simulation: the robot builds every query (:class:`~torchsym.active.RobotSource`).
+    """Experiment 2 in simulation: the robot builds every query (a ``RobotSource``).
 
     Writes ``builds.csv`` (:data:`BUILD_COLUMNS`, a row per query as soon as it is answered),
     ``built.jsonl`` (per query the planned and the built scene, tagged in ``extra``),
@@ -102,7 +105,8 @@ def run_robot_experiment(
         robot: The robot (default ``kinematics.Robot.default()``).
         builder: Replaces :func:`kinematics.execution.build` (tests).
         progress: Called with ``(symbol, strategy, query)`` after each query.
-        keep_faces: Candidates keep every object's resting face (:class:`~torchsym.active.RobotSource`).
+        keep_faces: Candidates keep every object's resting face
+            (:class:`~torchsym.active.RobotSource`).
 
     Returns:
         The output folder.

@@ -72,9 +72,7 @@ def batched_runs(
     if not bool((data.y_bank == 1).any()):
         raise InputDataError(f"{data.symbol}: the bank has no situation where the symbol holds")
     if candidates > n_bank - queries - 1:
-        raise InputDataError(
-            f"candidates ({candidates}) must be below the bank size minus queries"
-        )
+        raise InputDataError(f"candidates ({candidates}) must be below the bank size minus queries")
     model = symbol_classifier(data.symbol) if classifier is None else classifier()
     symbol = Symbol(data.symbol, data.fmap.arity, data.fmap, model)
     bank = SituationBank(data.X_bank, runs=runs, candidates=candidates, references=references)

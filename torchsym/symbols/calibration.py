@@ -39,7 +39,7 @@ def calibrate(
 ) -> Hyperparameters:
     """Type-II maximum likelihood of ARD lengthscales on an oracle-labelled calibration set.
 
-    Fits a :class:`~torchsym.models.gp_classifier.GPSymbolClassifier` with learned hyperparameters (Gamma
+    Fits a :class:`~torchsym.models.GPSymbolClassifier` with learned hyperparameters (Gamma
     priors centred on the defaults) to ``n`` sampled situations and returns its lengthscales
     and output scale.
 

@@ -137,7 +137,9 @@ class SymbolSpec:
 
     def symbol(self, **kwargs: object) -> Symbol:
         """A :class:`~torchsym.symbols.Symbol` with an unfitted :meth:`classifier`."""
-        return Symbol(self.name, self.arity, self.feature_map(), self.classifier(**kwargs), self.domain)
+        return Symbol(
+            self.name, self.arity, self.feature_map(), self.classifier(**kwargs), self.domain
+        )
 
     def label(self, scene: Scene, args: tuple[str, ...]) -> bool:
         """The oracle's truth value of the symbol for ``args`` in ``scene``.
@@ -184,19 +186,32 @@ _CALIBRATED: dict[str, Hyperparameters] = {
 
 SYMBOLS: dict[str, SymbolSpec] = {
     "upright": SymbolSpec(
-        name="upright", arity=1, features="unary", hyperparameters=_CALIBRATED["upright"],
-        oracle=ORACLES["upright"], domain=_has_main_axis,
+        name="upright",
+        arity=1,
+        features="unary",
+        hyperparameters=_CALIBRATED["upright"],
+        oracle=ORACLES["upright"],
+        domain=_has_main_axis,
     ),
     "on": SymbolSpec(
-        name="on", arity=2, features="binary", hyperparameters=_CALIBRATED["on"],
+        name="on",
+        arity=2,
+        features="binary",
+        hyperparameters=_CALIBRATED["on"],
         oracle=ORACLES["on"],
     ),
     "close": SymbolSpec(
-        name="close", arity=2, features="binary", hyperparameters=_CALIBRATED["close"],
+        name="close",
+        arity=2,
+        features="binary",
+        hyperparameters=_CALIBRATED["close"],
         oracle=ORACLES["close"],
     ),
     "inside": SymbolSpec(
-        name="inside", arity=2, features="binary", hyperparameters=_CALIBRATED["inside"],
+        name="inside",
+        arity=2,
+        features="binary",
+        hyperparameters=_CALIBRATED["inside"],
         oracle=ORACLES["inside"],
     ),
 }

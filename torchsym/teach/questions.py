@@ -105,8 +105,11 @@ class Question:
 
     @property
     def build(self) -> Build | None:
-        """How the robot built ``situation`` (robot sessions; ``index`` is then the chosen
-        re-arrangement among the question's candidates), else ``None``."""
+        """How the robot built ``situation``, else ``None``.
+
+        In robot sessions ``index`` is then the chosen re-arrangement among the question's
+        candidates.
+        """
         return self.offer.build
 
     @property

@@ -1,8 +1,8 @@
 """A person teaches a symbol: the teaching session, independent of how questions are shown.
 
 The paper (sec. 1, 4.3) has a human teacher answer the robot's questions: "is the symbol true
-in this situation?". :class:`TeachingSession` drives one :class:`~torchsym.active.Learner` and turns its
-loop inside out, because a person answers in their own time:
+in this situation?". :class:`TeachingSession` drives one :class:`~torchsym.active.Learner`
+and turns its loop inside out, because a person answers in their own time:
 :meth:`~TeachingSession.current_question` is the question on screen (with an id),
 :meth:`~TeachingSession.answer` takes ``yes``, ``no`` or ``skip`` for that id. Every answer is
 appended to the session file (:mod:`torchsym.teach.records`), flushed and fsynced, *before* the
@@ -42,13 +42,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import os
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
@@ -60,6 +59,7 @@ from torchsym.active import (
     LearningSetup,
     Offer,
     OracleTeacher,
+    Proposal,
     RobotSource,
     SituationBank,
     classification_rate,
@@ -82,6 +82,9 @@ from torchsym.teach.records import (
     SessionWriter,
     read_session,
 )
+
+if TYPE_CHECKING:
+    from kinematics import Robot
 
 __all__ = [
     "GAIN_MEANING",
@@ -305,7 +308,7 @@ class TeachingSession:
         symbol_path: str | os.PathLike[str] | None = None,
         pictures: str | os.PathLike[str] | None = None,
         clock: Callable[[], float] = time.time,
-        robot: Any = None,
+        robot: Robot | None = None,
         builder: Builder | None = None,
     ) -> None:
         self.setup, self.config, self.path = setup, config, Path(path)
@@ -416,7 +419,7 @@ class TeachingSession:
         index: int,
         belief: float | None = None,
         gain: float | None = None,
-        proposal: Any = None,
+        proposal: Proposal | None = None,
     ) -> Question:
         if offer.situation is None:
             raise TorchsymError("a teaching session's source must give situations")
@@ -538,9 +541,7 @@ class TeachingSession:
             )
         want = q.offer.features
         x = torch.tensor(rec.features, dtype=want.dtype)
-        if x.shape != want.shape or not bool(
-            torch.isclose(x, want, rtol=1e-9, atol=1e-9).all()
-        ):
+        if x.shape != want.shape or not bool(torch.isclose(x, want, rtol=1e-9, atol=1e-9).all()):
             what = "the bank's" if q.build is None else "the replayed build's sensed features"
             raise SessionError(
                 f"{where}: the recorded features differ from {what} for situation "
@@ -642,4 +643,3 @@ class TeachingSession:
     def close(self) -> None:
         """Close the session file (every answer is already on disk)."""
         self._writer.close()
-

@@ -96,9 +96,8 @@ def test_ask_tell_skip_protocol(close_data):
 
 def test_step_is_ask_label_tell(close_data):
     teacher = OracleTeacher("close")
-    from torchsym.symbols import situations
-
     from scenegen.samplers import sample_scenes
+    from torchsym.symbols import situations
 
     pool = situations(sample_scenes("close", 120, seed=3))
 
