@@ -1,13 +1,16 @@
 """scenegen: steady tabletop scenes of balls, boxes, cylinders and trays.
 
 Geometry only: shapes, :class:`Scene` and its JSON-lines files, collision (python-fcl), the
-analytic steadiness check, samplers of steady scenes for each symbol, the symbol oracles and an
-optional MuJoCo settle check. It imports numpy, trimesh and fcl, never ``torchsym`` or
-``kinematics``.
+analytic steadiness check, settling a released scene (drop, fall, free spot; optionally
+MuJoCo), poses up to a shape's symmetries, samplers of steady scenes for each symbol and the
+symbol oracles. Every error it raises on purpose derives from :class:`ScenegenError`
+(:mod:`scenegen.errors`). It imports numpy, trimesh and fcl (MuJoCo lazily), never
+``torchsym`` or ``kinematics``.
 """
 
+from scenegen.errors import SceneFormatError, ScenegenError
 from scenegen.io import SceneWriter, iter_scenes, load_scenes, save_scenes
-from scenegen.scene import Query, Scene, SceneFormatError, SceneObject, Table
+from scenegen.scene import Query, Scene, SceneObject, Table
 from scenegen.shapes import Ball, Box, Cylinder, Shape, Tray
 from scenegen.tolerance import Tolerance, tol, tolerances
 
@@ -22,6 +25,7 @@ __all__ = [
     "SceneFormatError",
     "SceneObject",
     "SceneWriter",
+    "ScenegenError",
     "Shape",
     "Table",
     "Tolerance",

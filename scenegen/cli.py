@@ -16,8 +16,9 @@ import multiprocessing
 import sys
 from collections.abc import Callable, Iterator, Sequence
 
+from scenegen.errors import SceneFormatError, ScenegenError
 from scenegen.io import SceneWriter, iter_scenes
-from scenegen.scene import Scene, SceneFormatError
+from scenegen.scene import Scene
 
 __all__ = ["OneLineParser", "main", "whole_number"]
 
@@ -220,7 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = _parser().parse_args(argv)
     try:
         return {"sample": _cmd_sample, "check": _cmd_check, "render": _cmd_render}[a.command](a)
-    except SceneFormatError as e:
+    except ScenegenError as e:  # a malformed scene file, no steady scene within the budget
         print(f"scenegen: error: {e}", file=sys.stderr)
         return 2
     except FileNotFoundError as e:

@@ -11,7 +11,8 @@
   walls, above the floor, below the rim. False when Y is not a tray.
 
 ``holds(symbol, scene, *names)`` dispatches by name; :data:`ORACLES` lists the symbols and
-their arities. Every oracle takes a :class:`~scenegen.scene.Scene` and object names.
+their arities (an unknown symbol raises :class:`~scenegen.errors.UnknownOracleError`). Every
+oracle takes a :class:`~scenegen.scene.Scene` and object names.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from scenegen.collision import signed_distance
+from scenegen.errors import OracleError, UnknownOracleError
 from scenegen.scene import Scene
 from scenegen.shapes import Tray
 from scenegen.stability import supported_by_table_alone
@@ -33,7 +35,7 @@ __all__ = [
     "ORACLES",
     "UPRIGHT_ANGLE",
     "Oracle",
-    "OracleError",
+    "OracleRegistry",
     "close",
     "holds",
     "inside",
@@ -45,10 +47,6 @@ UPRIGHT_ANGLE = math.radians(10.0)
 """Largest tilt of the main axis from the vertical for ``upright`` (radians)."""
 CLOSE_DISTANCE = 0.15
 """Largest centre distance for ``close`` (metres)."""
-
-
-class OracleError(ValueError):
-    """A symbol is undefined for the given objects (e.g. ``upright`` of a ball)."""
 
 
 def _distinct(symbol: str, x: str, y: str) -> None:
@@ -139,12 +137,25 @@ class Oracle:
         return True
 
 
-ORACLES: dict[str, Oracle] = {
-    "upright": Oracle("upright", 1, upright),
-    "close": Oracle("close", 2, close),
-    "on": Oracle("on", 2, on),
-    "inside": Oracle("inside", 2, inside),
-}
+class OracleRegistry(dict[str, Oracle]):
+    """The oracles by symbol name: a ``dict`` whose failed look-up says what is known.
+
+    ``registry[name]`` of an unknown symbol raises :class:`~scenegen.errors.UnknownOracleError`
+    (a ``KeyError``); ``in``, ``get`` and iteration are those of a ``dict``.
+    """
+
+    def __missing__(self, symbol: str) -> Oracle:
+        raise UnknownOracleError(f"no oracle for symbol {symbol!r}; known: {sorted(self)}")
+
+
+ORACLES: OracleRegistry = OracleRegistry(
+    {
+        "upright": Oracle("upright", 1, upright),
+        "close": Oracle("close", 2, close),
+        "on": Oracle("on", 2, on),
+        "inside": Oracle("inside", 2, inside),
+    }
+)
 """The oracles by symbol name."""
 
 
@@ -160,9 +171,9 @@ def holds(symbol: str, scene: Scene, *names: str) -> bool:
         The oracle's answer.
 
     Raises:
-        OracleError: For an unknown symbol, a wrong number of arguments or an undefined case.
+        UnknownOracleError: For an unknown symbol (an :class:`~scenegen.errors.OracleError`
+            and a ``KeyError``).
+        OracleError: For a wrong number of arguments or an undefined case.
         KeyError: For a name that is not in the scene.
     """
-    if symbol not in ORACLES:
-        raise OracleError(f"no oracle for symbol {symbol!r}; known: {sorted(ORACLES)}")
     return ORACLES[symbol](scene, *names)

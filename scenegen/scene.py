@@ -24,49 +24,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from scenegen.errors import SceneFormatError
 from scenegen.shapes import SHAPE_KINDS, Ball, Box, Cylinder, Shape, Tray
 from scenegen.tolerance import tol
 
-__all__ = ["DEFAULT_TABLE_EXTENTS", "Query", "Scene", "SceneFormatError", "SceneObject", "Table"]
+__all__ = ["DEFAULT_TABLE_EXTENTS", "Query", "Scene", "SceneObject", "Table"]
 
 DEFAULT_TABLE_EXTENTS = (1.2, 0.8)
-
-
-class SceneFormatError(ValueError):
-    """A scene (or a scene file) is malformed.
-
-    Attributes:
-        field: Path of the offending field, e.g. ``objects[2].radius`` (``None`` if global).
-        path: File the scene came from, if any.
-        line: 1-based line number in that file, if any.
-    """
-
-    def __init__(
-        self,
-        message: str,
-        field: str | None = None,
-        path: str | None = None,
-        line: int | None = None,
-    ) -> None:
-        self.message = message
-        self.field = field
-        self.path = path
-        self.line = line
-        super().__init__(self._text())
-
-    def _text(self) -> str:
-        where = []
-        if self.path is not None:
-            where.append(str(self.path))
-        if self.line is not None:
-            where.append(f"line {self.line}")
-        if self.field is not None:
-            where.append(f"field '{self.field}'")
-        return f"{', '.join(where)}: {self.message}" if where else self.message
-
-    def located(self, path: str, line: int) -> SceneFormatError:
-        """The same error, with the file and line filled in."""
-        return SceneFormatError(self.message, self.field, path, line)
 
 
 @dataclasses.dataclass(frozen=True)

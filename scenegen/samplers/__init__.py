@@ -19,16 +19,17 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry, SamplerError
 from scenegen.samplers.cleanup import sample_cleanup
 from scenegen.samplers.close import sample_close
 from scenegen.samplers.inside import sample_inside
 from scenegen.samplers.on import sample_on
-from scenegen.samplers.placement import Retry, round_scene
+from scenegen.samplers.placement import round_scene
 from scenegen.samplers.upright import sample_upright
 from scenegen.scene import Scene, SceneObject, Table
 from scenegen.stability import check_steady
 
-__all__ = ["TASKS", "SamplerError", "sample_scene", "sample_scenes", "scene_rng"]
+__all__ = ["TASKS", "sample_scene", "sample_scenes", "scene_rng"]
 
 Sampler = Callable[[np.random.Generator, Table | None, Sequence[SceneObject] | None], Scene]
 
@@ -42,10 +43,6 @@ TASKS: dict[str, Sampler] = {
 """The task samplers by name."""
 
 MAX_DRAWS = 500
-
-
-class SamplerError(RuntimeError):
-    """A sampler found no steady scene within its budget of draws."""
 
 
 def scene_rng(seed: int, task: str, index: int) -> np.random.Generator:

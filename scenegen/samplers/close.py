@@ -10,9 +10,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry
 from scenegen.oracles import CLOSE_DISTANCE
 from scenegen.samplers.common import can_carry, fresh_objects, random_rest, scatter, stack_on
-from scenegen.samplers.placement import CLEARANCE, Retry, Workspace, free_spot, set_on, xy_gap
+from scenegen.samplers.placement import CLEARANCE, Workspace, free_spot, set_on, xy_gap
 from scenegen.scene import Query, Scene, SceneObject, Table
 from scenegen.shapes import Tray
 

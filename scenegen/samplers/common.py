@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry
 from scenegen.samplers.placement import (
-    Retry,
     Workspace,
     free_spot,
     name_objects,

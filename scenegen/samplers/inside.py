@@ -12,8 +12,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry
 from scenegen.samplers.common import can_carry, fresh_objects, random_rest, scatter, stack_on
-from scenegen.samplers.placement import Retry, Workspace, free_spot, rest_quaternion, set_on
+from scenegen.samplers.placement import Workspace, free_spot, rest_quaternion, set_on
 from scenegen.scene import Query, Scene, SceneObject, Table
 from scenegen.shapes import Box, Tray
 
@@ -38,7 +39,8 @@ def in_tray(
         Retry: If it does not fit.
     """
     shape = tray.shape
-    assert isinstance(shape, Tray)
+    if not isinstance(shape, Tray):
+        raise TypeError(f"in_tray: {tray.name} is a {tray.kind}, not a tray")
     inner = shape.inner_half_extents()
     floor_z = tray.bottom_z() + shape.wall
     rot = tray.rotation
@@ -135,7 +137,8 @@ def _by_wall(
 ) -> SceneObject:
     """X on the table just outside one of the tray's walls (touching, or up to 3 cm off)."""
     shape = tray.shape
-    assert isinstance(shape, Tray)
+    if not isinstance(shape, Tray):
+        raise TypeError(f"_by_wall: {tray.name} is a {tray.kind}, not a tray")
     probe = set_on(x, q, tray.position[:2], 0.0)
     h = probe.world_half_extents()
     rot = tray.rotation

@@ -18,9 +18,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry
 from scenegen.samplers.common import fresh_objects, random_rest, scatter, stack_on
 from scenegen.samplers.placement import (
-    Retry,
     Workspace,
     free_spot,
     rest_quaternion,

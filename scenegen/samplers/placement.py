@@ -11,13 +11,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry
 from scenegen.scene import Scene, SceneObject, Table
 from scenegen.shapes import Ball, Box, Cylinder, Shape, Tray
 from scenegen.transforms import quat_from_axis_angle, quat_to_matrix
 
 __all__ = [
     "COLORS",
-    "Retry",
     "Workspace",
     "elongated",
     "free_spot",
@@ -38,10 +38,6 @@ EDGE = 0.05
 """Distance from the table edge that sampled objects keep (metres)."""
 CLEARANCE = 0.01
 """Gap between the bounding boxes of objects placed side by side at random (metres)."""
-
-
-class Retry(Exception):  # noqa: N818 - control flow, not an error
-    """Raised inside a sampler to start the scene over (the caller retries)."""
 
 
 class Workspace:

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from scenegen.errors import Retry
 from scenegen.samplers.common import fresh_objects, scatter, stack_on
 from scenegen.samplers.placement import (
-    Retry,
     Workspace,
     elongated,
     free_spot,
@@ -102,7 +102,8 @@ def _lean(
 ) -> list[SceneObject]:
     """``x`` leaning on ``wall`` (a new big box if None), both placed on the table."""
     box = x.shape
-    assert isinstance(box, Box)
+    if not isinstance(box, Box):
+        raise TypeError(f"_lean: {x.name} is a {x.kind}, not a box")
     long_ax = int(np.argmax(box.extents))
     edge_axis = [a for a in range(3) if a != long_ax][int(rng.integers(2))]
     thick_ax = 3 - long_ax - edge_axis
@@ -125,7 +126,8 @@ def _lean(
             color="grey",
         )
     wshape = wall.shape
-    assert isinstance(wshape, Box)
+    if not isinstance(wshape, Box):
+        raise TypeError(f"_lean: the wall {wall.name} is a {wall.kind}, not a box")
     # put the wall with its shortest horizontal face... any vertical face tall enough
     axes = [a for a in range(3) if wshape.extents[a] >= need_h]
     if not axes:
@@ -197,7 +199,8 @@ def sample_upright(
     x = cands[int(rng.integers(len(cands)))]
     rest = [o for o in objs if o is not x]
     shape = x.shape
-    assert isinstance(shape, (Box, Cylinder))
+    if not isinstance(shape, (Box, Cylinder)):  # elongated() admits only these
+        raise TypeError(f"sample_upright: {x.name} is a {x.kind}, not a box or cylinder")
     long_ax = _long_axis(shape)
     mode = rng.choice(["stand", "lean", "lie"], p=[0.3, 0.5, 0.2])
     placed: list[SceneObject]

@@ -7,9 +7,10 @@ from hypothesis import strategies as st
 
 from scenegen import Ball, Scene, SceneObject
 from scenegen.collision import penetrations
+from scenegen.errors import SamplerError
 from scenegen.io import dumps_scene
 from scenegen.oracles import holds
-from scenegen.samplers import TASKS, SamplerError, sample_scene, sample_scenes, scene_rng
+from scenegen.samplers import TASKS, sample_scene, sample_scenes, scene_rng
 from scenegen.stability import check_steady
 
 SYMBOL_TASKS = ("upright", "on", "close", "inside")
