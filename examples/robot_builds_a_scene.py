@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from kinematics import Robot
-from kinematics.execution import NoiseModel, build, object_pose
+from kinematics.execution import NoiseModel, build
 from kinematics.planning import plan_pick_place
 from kinematics.render import render_robot
+from scenegen.poses import pose_matrix
 from scenegen.scene import Query, Scene, SceneObject
 from scenegen.shapes import Ball, Box, Cylinder
 
@@ -36,7 +37,7 @@ print("to build:    ", ", ".join(f"{o.name} at {np.round(o.position, 2)}" for o 
 # one pick-and-place, planned by batched gradient descent and validated with python-fcl
 name = target.query.args[0]
 t0 = time.perf_counter()
-plan = plan_pick_place(robot, scene, name, object_pose(target[name]))
+plan = plan_pick_place(robot, scene, name, pose_matrix(target[name]))
 print(f"plan for {name}: success={plan.success} {plan.reason} ({time.perf_counter() - t0:.1f} s)")
 render_robot(
     robot,

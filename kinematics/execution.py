@@ -9,7 +9,7 @@ from the one that was generated. This module is that step of the loop:
   object stays where it was. Otherwise the object is released at the plan's ``placed_pose``
   plus control noise, a world-xy offset ``(dx, dy) ~ N(0, place_sigma_xy^2 I)`` and a yaw
   ``dpsi ~ N(0, place_sigma_yaw^2)`` about the vertical through its centre, and the scene is
-  settled (:func:`settle_scene`).
+  settled (:func:`scenegen.settle.settle_scene`).
 - :func:`sense` is the scene as perceived: every pose with perception noise, a position offset
   ``N(0, sense_sigma_position^2 I_3)`` and a rotation by the rotation vector
   ``N(0, sense_sigma_rotation^2 I_3)``. The teacher labels it and the learner featurises it.
@@ -17,28 +17,10 @@ from the one that was generated. This module is that step of the loop:
   one pick-and-place at a time (unstacking before stacking, moving blockers away), planning each
   operation against the current simulated scene and executing it with noise.
 
-Settling (:func:`settle_scene`). The analytic check of :mod:`scenegen.stability` decides. With
-the MuJoCo extra installed (``method="auto"`` or ``"mujoco"``) the released scene is first
-simulated for :attr:`SettleConfig.duration` seconds (the MJCF model of
-:func:`scenegen.physics.scene_to_mjcf`); if nothing moved more than ``still_translation`` /
-``still_rotation`` and the analytic check finds the scene steady, the poses are kept exactly;
-otherwise the simulated poses are taken. Whatever
-the analytic check still rejects (always the case without MuJoCo, ``method="analytic"``) is
-resolved by two rules, one object at a time, until the scene is steady and free of penetration:
-
-1. *Drop*: the lowest floating object (and, once, an object that penetrates something) falls
-   straight down, orientation unchanged, onto the highest surface below it (the table, a top
-   face of a box or standing cylinder, a tray's floor or rim; the top of a ball or lying
-   cylinder, which then fails the check), or is lifted onto one by at most
-   :attr:`SettleConfig.max_lift`, at the first height where it penetrates nothing.
-2. *Fall*: any other unsteady object (off its support, tilted, balanced on a ball, still
-   penetrating, or floating with nothing below it), the one just released first and otherwise
-   the highest, topples onto the table: turned to its nearest flat resting orientation and put
-   at the free table spot nearest to where it was (clear of every other object by
-   :attr:`SettleConfig.clearance`). What it carried then floats and drops by rule 1.
-
-A scene that these rules cannot make steady raises :class:`SettleError`; a settled scene is
-never left floating or penetrating.
+Settling is :func:`scenegen.settle.settle_scene` (drop, fall, free spot; MuJoCo where
+installed), the geometry this module shares with the clean-up world; a release that cannot be
+settled raises :class:`scenegen.errors.SettleError`. Poses are compared up to the objects'
+symmetries by :func:`scenegen.poses.pose_error`.
 
 Shapes: ``T`` waypoints, ``dof`` joints; poses are ``4 x 4`` homogeneous matrices (world frame)
 of an object's frame: its position (the centre of its local bounding box) and rotation.
@@ -48,29 +30,27 @@ All lengths are metres, angles radians, times seconds.
 from __future__ import annotations
 
 import dataclasses
-import functools
-import itertools
 import math
 import time
 from collections.abc import Callable, Mapping
-from types import ModuleType
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from scenegen.collision import default_backend, penetrations, table_penetration
-from scenegen.scene import Scene, SceneObject
-from scenegen.shapes import Ball, Box, Cylinder, Shape, Tray
-from scenegen.stability import TABLE, check_steady, top_surfaces
-from scenegen.tolerance import tol
-from scenegen.transforms import (
-    quat_from_axis_angle,
-    quat_from_matrix,
-    quat_multiply,
-    quat_to_matrix,
-    rotation_angle,
+from scenegen.collision import penetrates, penetrations
+from scenegen.poses import (
+    equivalent_rotation,
+    matrix_angle,
+    pose_error,
+    pose_matrix,
+    rigid_inverse,
+    with_pose,
 )
+from scenegen.scene import Scene, SceneObject
+from scenegen.settle import SettleConfig, SettleOutcome, flattened, nearest_free_spot, settle_scene
+from scenegen.stability import TABLE, check_steady
+from scenegen.transforms import quat_from_axis_angle, quat_multiply, quat_to_matrix
 
 if TYPE_CHECKING:
     from kinematics.robot import Robot
@@ -82,29 +62,16 @@ __all__ = [
     "NoiseModel",
     "Operation",
     "PlanLike",
-    "SettleConfig",
-    "SettleError",
-    "SettleOutcome",
     "build",
     "execute",
-    "mujoco_available",
-    "object_pose",
-    "pose_error",
     "sense",
-    "settle_scene",
 ]
 
 Array = NDArray[np.float64]
 
-_MISSING_MUJOCO = (
-    "settling with MuJoCo needs the 'physics' extra: pip install 'torchsym[physics]' "
-    "(or use SettleConfig(method='analytic'))"
-)
-_SETTLE_METHODS = ("auto", "analytic", "mujoco")
-
 
 # --------------------------------------------------------------------------- configuration
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class NoiseModel:
     """The noise of simulated execution and perception.
 
@@ -136,49 +103,16 @@ class NoiseModel:
     @classmethod
     def none(cls) -> NoiseModel:
         """No noise at all: execution and perception are exact."""
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0)
+        return cls(
+            place_sigma_xy=0.0,
+            place_sigma_yaw=0.0,
+            grasp_failure=0.0,
+            sense_sigma_position=0.0,
+            sense_sigma_rotation=0.0,
+        )
 
 
-@dataclasses.dataclass(frozen=True)
-class SettleConfig:
-    """How a released scene is settled (see the module docstring).
-
-    Attributes:
-        method: ``"auto"`` (MuJoCo where installed, else analytic), ``"analytic"`` or
-            ``"mujoco"`` (fails if MuJoCo is missing).
-        duration: Simulated time of the MuJoCo settle, seconds.
-        still_translation: Below this translation (metres) MuJoCo counts an object as still;
-            an analytically steady scene in which every object stays still keeps its poses.
-        still_rotation: Below this rotation (radians) MuJoCo counts an object as still.
-        max_lift: The furthest (metres) the drop rule lifts an object that sinks into a surface.
-        clearance: Gap (metres) between a fallen object and everything else on the table.
-        edge_margin: Distance (metres) a fallen object keeps from the table's edge.
-        grid: Spacing (metres) of the candidate spots searched for a fallen object.
-    """
-
-    method: str = "auto"
-    duration: float = 1.0
-    still_translation: float = 2e-3
-    still_rotation: float = math.radians(2.0)
-    max_lift: float = 5e-3
-    clearance: float = 3e-3
-    edge_margin: float = 0.01
-    grid: float = 5e-3
-
-    def __post_init__(self) -> None:
-        if self.method not in _SETTLE_METHODS:
-            raise ValueError(
-                f"SettleConfig.method must be one of {list(_SETTLE_METHODS)}, got {self.method!r}"
-            )
-        for f in dataclasses.fields(self):
-            if f.name == "method":
-                continue
-            v = getattr(self, f.name)
-            if not math.isfinite(v) or v < 0 or (f.name == "grid" and v == 0):
-                raise ValueError(f"SettleConfig.{f.name} must be a finite number >= 0, got {v!r}")
-
-
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class BuildConfig:
     """Tolerances and policies of :func:`build`.
 
@@ -238,7 +172,7 @@ class BuildConfig:
 
 # --------------------------------------------------------------------------- records
 class PlanLike(Protocol):
-    """What :func:`execute` reads of a :class:`kinematics.planning.Plan`."""
+    """What :func:`execute` reads of a :class:`kinematics.planning.MotionPlan`."""
 
     success: bool
     reason: str
@@ -246,28 +180,7 @@ class PlanLike(Protocol):
     seconds: float
 
 
-class SettleError(RuntimeError):
-    """The settle rules could not make a scene steady (e.g. no free spot left on the table)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class SettleOutcome:
-    """What settling did to a released scene.
-
-    Attributes:
-        method: ``"analytic"`` or ``"mujoco"`` (the method used).
-        steady_on_release: Whether the released scene was already steady (analytic check).
-        moved: Names of the objects whose poses settling changed, in the scene's order.
-        events: What happened, in words, in order (empty when nothing moved).
-    """
-
-    method: str
-    steady_on_release: bool
-    moved: tuple[str, ...]
-    events: tuple[str, ...]
-
-
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class ExecutionRecord:
     """One executed pick-and-place.
 
@@ -304,7 +217,7 @@ class ExecutionRecord:
         return not self.grasp_failed
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class Operation:
     """One pick-and-place of :func:`build` (planned, and executed where the plan succeeded).
 
@@ -341,7 +254,7 @@ class Operation:
     plan: Any = dataclasses.field(default=None, repr=False, compare=False)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class BuildResult:
     """The outcome of :func:`build`.
 
@@ -371,358 +284,6 @@ class BuildResult:
     def planning_seconds(self) -> float:
         """Total time spent in the planner."""
         return float(sum(op.planning_seconds for op in self.operations))
-
-
-# --------------------------------------------------------------------------- pose helpers
-def object_pose(obj: SceneObject) -> Array:
-    """The object's frame as a ``4 x 4`` world pose (rotation and bounding-box centre)."""
-    m = np.eye(4)
-    m[:3, :3] = obj.rotation
-    m[:3, 3] = obj.position
-    return m
-
-
-def _with_pose(obj: SceneObject, pose: Array) -> SceneObject:
-    return obj.moved(np.array(pose[:3, 3], dtype=np.float64), quat_from_matrix(pose[:3, :3]))
-
-
-def _rigid_inverse(m: Array) -> Array:
-    """Inverse of a rigid ``4 x 4`` pose."""
-    out = np.eye(4)
-    out[:3, :3] = m[:3, :3].T
-    out[:3, 3] = -m[:3, :3].T @ m[:3, 3]
-    return out
-
-
-def _angle(a: Array, b: Array) -> float:
-    """Angle of the rotation between two rotation matrices."""
-    c = 0.5 * (float(np.trace(a.T @ b)) - 1.0)
-    return float(math.acos(min(1.0, max(-1.0, c))))
-
-
-def _rotation_between(u: Array, v: Array) -> Array:
-    """Quaternion of the smallest rotation taking unit vector ``u`` to unit vector ``v``."""
-    axis = np.cross(u, v)
-    s = float(np.linalg.norm(axis))
-    c = float(u @ v)
-    if s < 1e-12:
-        if c > 0:
-            return np.array([1.0, 0.0, 0.0, 0.0])
-        other = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        return quat_from_axis_angle(np.cross(u, other), math.pi)
-    return quat_from_axis_angle(axis, math.atan2(s, c))
-
-
-@functools.lru_cache(maxsize=256)
-def _symmetries(kind: str, extents: tuple[float, ...]) -> tuple[Array, ...]:
-    """Local rotations (signed permutations, det +1) that map a box or tray onto itself."""
-    out = []
-    for perm in itertools.permutations(range(3)):
-        for signs in itertools.product((1.0, -1.0), repeat=3):
-            p = np.zeros((3, 3))
-            for i in range(3):
-                p[perm[i], i] = signs[i]
-            if np.linalg.det(p) < 0:
-                continue
-            if any(extents[perm[i]] != extents[i] for i in range(3)):
-                continue
-            if kind == "tray" and not (perm[2] == 2 and signs[2] > 0):
-                continue  # a tray is open at +z: it may not be turned over
-            out.append(p)
-    return tuple(out)
-
-
-def _equivalent_rotation(shape: Shape, r_target: Array, r_current: Array) -> Array:
-    """The rotation equivalent to ``r_target`` under the shape's symmetry nearest ``r_current``."""
-    if isinstance(shape, Ball):
-        return r_current.copy()
-    if isinstance(shape, Cylinder):
-        a = r_target[:, 2] if float(r_target[:, 2] @ r_current[:, 2]) >= 0 else -r_target[:, 2]
-        return quat_to_matrix(_rotation_between(r_current[:, 2], a)) @ r_current
-    if isinstance(shape, (Box, Tray)):
-        ext = tuple(float(v) for v in shape.extents)
-        best = min(_symmetries(shape.kind, ext), key=lambda p: _angle(r_current, r_target @ p))
-        return r_target @ best
-    return r_target.copy()  # pragma: no cover - every shape kind is handled above
-
-
-def pose_error(a: SceneObject, b: SceneObject, symmetric: bool = True) -> tuple[float, float]:
-    """Distance and rotation angle between two poses of the same object.
-
-    Args:
-        a: One pose of the object.
-        b: Another pose (same shape).
-        symmetric: Measure the rotation up to the object's symmetries (a ball's orientation
-            never differs, a cylinder's only by its axis up to sign, a box's up to the rotations
-            that map it onto itself).
-
-    Returns:
-        ``(distance between the positions in metres, angle in radians)``.
-    """
-    d = float(np.linalg.norm(a.position - b.position))
-    r_b = _equivalent_rotation(a.shape, b.rotation, a.rotation) if symmetric else b.rotation
-    return d, _angle(a.rotation, r_b)
-
-
-# --------------------------------------------------------------------------- MuJoCo
-def mujoco_available() -> bool:
-    """Whether the MuJoCo extra (``torchsym[physics]``) can be imported."""
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def _import_mujoco() -> ModuleType:
-    try:
-        import mujoco
-    except ImportError as err:
-        raise ImportError(_MISSING_MUJOCO) from err
-    return mujoco
-
-
-def _simulate(scene: Scene, duration: float) -> Scene | None:
-    """The scene after ``duration`` seconds of MuJoCo from rest (``None`` if it diverged)."""
-    mujoco = _import_mujoco()
-    from scenegen.physics import scene_to_mjcf
-
-    model = mujoco.MjModel.from_xml_string(scene_to_mjcf(scene))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    n_steps = round(duration / model.opt.timestep)
-    if n_steps > 0:
-        mujoco.mj_step(model, data, nstep=n_steps)
-    if int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > 0:
-        return None
-    objs = []
-    for o in scene.objects:
-        body = model.body(o.name).id
-        adr = int(model.jnt_qposadr[model.body_jntadr[body]])
-        qpos = np.array(data.qpos[adr : adr + 7], dtype=np.float64)  # position, (w, x, y, z)
-        if not np.all(np.isfinite(qpos)):
-            return None
-        objs.append(o.moved(qpos[:3], qpos[3:]))
-    return scene.replace(objects=tuple(objs))
-
-
-# --------------------------------------------------------------------------- settling
-def _penetrates(scene: Scene, name: str) -> bool:
-    """Whether the named object overlaps the table or another object beyond ``tol.contact``."""
-    o = scene[name]
-    if table_penetration(o, scene.table) > tol.contact:
-        return True
-    backend = default_backend()
-    lo, hi = o.aabb()
-    for s in scene.objects:
-        if s.name == name:
-            continue
-        slo, shi = s.aabb()
-        if float(np.max(np.maximum(slo - hi, lo - shi))) > -tol.contact:
-            continue
-        if backend.signed_distance(o, s) < -tol.contact:
-            return True
-    return False
-
-
-def _drop(scene: Scene, name: str, max_lift: float) -> Scene | None:
-    """Rule 1: the object straight down (or up by at most ``max_lift``) onto a surface."""
-    o = scene[name]
-    bottom = o.bottom_z()
-    lo, hi = o.aabb()
-    heights = []
-    if bool(scene.table.contains_xy(o.com[:2])):
-        heights.append(0.0)
-    for s in scene.objects:
-        if s.name == name:
-            continue
-        slo, shi = s.aabb()
-        if np.any(slo[:2] >= hi[:2]) or np.any(lo[:2] >= shi[:2]):
-            continue  # not under or over it
-        heights.extend([z for z, _ in top_surfaces(s)] or [s.top_z()])
-    for h in sorted({h for h in heights if h <= bottom + max_lift}, reverse=True):
-        if abs(h - bottom) < 1e-9:
-            continue
-        cand = scene.with_object(o.moved(o.position + np.array([0.0, 0.0, h - bottom])))
-        if not _penetrates(cand, name):
-            return cand
-    return None
-
-
-def _flattened(obj: SceneObject) -> SceneObject:
-    """The object turned by the smallest rotation into a flat resting orientation."""
-    s = obj.shape
-    if isinstance(s, Ball):
-        return obj
-    r = obj.rotation
-    if isinstance(s, Cylinder):
-        a = r[:, 2]
-        if abs(a[2]) >= 0.5:
-            source, target = a, np.array([0.0, 0.0, math.copysign(1.0, a[2])])
-        else:
-            source, target = a, np.array([a[0], a[1], 0.0]) / math.hypot(a[0], a[1])
-    elif isinstance(s, Tray):
-        source, target = r[:, 2], np.array([0.0, 0.0, 1.0])
-    else:
-        k = int(np.argmax(np.abs(r[2, :])))
-        source, target = r[:, k], np.array([0.0, 0.0, math.copysign(1.0, r[2, k])])
-    q = quat_multiply(_rotation_between(source, target), obj.quaternion)
-    return obj.moved(quaternion=q / np.linalg.norm(q))
-
-
-def _free_spot(
-    scene: Scene,
-    obj: SceneObject,
-    near: Array,
-    clearance: float,
-    edge_margin: float,
-    grid: float,
-    avoid: list[tuple[Array, Array]] | None = None,
-) -> SceneObject | None:
-    """The object (in its current orientation) on the table at the free spot nearest ``near``.
-
-    Free: its bounding box lies ``edge_margin`` inside the table and keeps ``clearance`` (in
-    xy) from the bounding boxes of the other objects of ``scene`` and from ``avoid`` (pairs of
-    xy corners ``(lower, upper)``).
-    """
-    h = obj.world_half_extents()
-    room = 0.5 * np.asarray(scene.table.extents, dtype=np.float64) - edge_margin - h[:2]
-    if np.any(room < 0):
-        return None
-    axes = [np.arange(-math.floor(r / grid), math.floor(r / grid) + 1) * grid for r in room]
-    xy = np.stack(np.meshgrid(axes[0], axes[1], indexing="ij"), axis=-1).reshape(-1, 2)
-    boxes = [
-        (o.aabb()[0][:2], o.aabb()[1][:2]) for o in scene.objects if o.name != obj.name
-    ] + list(avoid or [])
-    if boxes:
-        lo_b = np.array([b[0] for b in boxes])  # K x 2
-        hi_b = np.array([b[1] for b in boxes])
-        gap = np.max(
-            np.maximum(lo_b[None] - (xy[:, None] + h[:2]), (xy[:, None] - h[:2]) - hi_b[None]),
-            axis=-1,
-        )  # G x K
-        xy = xy[np.all(gap >= clearance, axis=1)]
-    if not len(xy):
-        return None
-    best = xy[int(np.argmin(np.sum((xy - near[:2]) ** 2, axis=1)))]
-    return obj.moved(np.array([best[0], best[1], h[2]]))
-
-
-def _resolve(scene: Scene, prefer: str | None, cfg: SettleConfig, events: list[str]) -> Scene:
-    """Apply the drop and fall rules until the scene is steady and free of penetration."""
-    tried_lift: set[str] = set()
-    for _ in range(4 * len(scene) + 4):
-        report = check_steady(scene)
-        if report.steady:
-            return scene
-        bad: dict[str, set[str]] = {}
-        for issue in report.issues:
-            bad.setdefault(issue.object, set()).add(issue.code)
-        for p in penetrations(scene):
-            for n in (p.a, p.b):
-                if n != TABLE:
-                    bad.setdefault(n, set()).add("penetration")
-        floating = [n for n, codes in bad.items() if codes == {"floating"}]
-        if floating:
-            name = min(floating, key=lambda n: (scene[n].bottom_z(), scene.index(n)))
-            dropped = _drop(scene, name, cfg.max_lift)
-            if dropped is not None:
-                dz = scene[name].bottom_z() - dropped[name].bottom_z()
-                events.append(f"{name} dropped {1e3 * dz:.1f} mm")
-                scene = dropped
-                continue
-        else:
-            name = max(
-                bad,
-                key=lambda n: (n == prefer, scene[n].bottom_z(), scene[n].top_z(), -scene.index(n)),
-            )
-            if "penetration" in bad[name] and name not in tried_lift:
-                tried_lift.add(name)
-                dropped = _drop(scene, name, cfg.max_lift)
-                if dropped is not None:
-                    dz = dropped[name].bottom_z() - scene[name].bottom_z()
-                    events.append(f"{name} settled vertically by {1e3 * dz:+.1f} mm")
-                    scene = dropped
-                    continue
-        o = scene[name]
-        spot = _free_spot(
-            scene, _flattened(o), o.position, cfg.clearance, cfg.edge_margin, cfg.grid
-        )
-        if spot is None:
-            raise SettleError(
-                f"{name} fell ({', '.join(sorted(bad[name]))}) and no free spot is left on the "
-                "table"
-            )
-        events.append(
-            f"{name} fell ({', '.join(sorted(bad[name]))}) to the table at "
-            f"({spot.position[0]:.3f}, {spot.position[1]:.3f})"
-        )
-        scene = scene.with_object(spot)
-    report = check_steady(scene)
-    if report.steady:
-        return scene
-    raise SettleError(f"the settle rules could not make the scene steady: {report.issues}")
-
-
-def settle_scene(
-    scene: Scene, released: str | None = None, config: SettleConfig | None = None
-) -> tuple[Scene, SettleOutcome]:
-    """Settle a released scene: MuJoCo where installed, then the analytic rules.
-
-    See the module docstring for the rules.
-
-    Args:
-        scene: The scene just after a release.
-        released: The object just released: the first to fall when several are unsteady.
-        config: Settle options (default :class:`SettleConfig`).
-
-    Returns:
-        ``(settled scene, outcome)``; the settled scene is steady and free of penetration.
-
-    Raises:
-        ImportError: For ``method="mujoco"`` without MuJoCo.
-        SettleError: If the rules find no steady arrangement.
-    """
-    cfg = config or SettleConfig()
-    if released is not None and released not in scene:
-        raise ValueError(f"released: no object named {released!r} in the scene ({scene.names})")
-    method = cfg.method
-    if method == "auto":
-        method = "mujoco" if mujoco_available() else "analytic"
-    start = scene
-    steady = check_steady(scene).steady
-    events: list[str] = []
-    if method == "mujoco":
-        sim = _simulate(scene, cfg.duration)
-        if sim is None:
-            events.append("MuJoCo diverged: analytic rules only")
-        else:
-            dpos = np.array(
-                [np.linalg.norm(a.position - b.position) for a, b in zip(scene, sim, strict=True)]
-            )
-            drot = np.array(
-                [
-                    float(rotation_angle(a.quaternion, b.quaternion))
-                    for a, b in zip(scene, sim, strict=True)
-                ]
-            )
-            still = (dpos <= cfg.still_translation) & (drot <= cfg.still_rotation)
-            if not steady or not np.all(still):
-                # an analytically unsteady scene always takes the simulated poses, even when
-                # the motion was small (a leaning box tipping 1 degree onto its wall)
-                names = [o.name for o, ok in zip(scene, still, strict=True) if not ok]
-                events.append(f"MuJoCo moved {', '.join(names) or 'nothing far'}")
-                scene = sim
-    if not (steady and scene is start):
-        scene = _resolve(scene, released, cfg, events)
-    moved = tuple(
-        a.name
-        for a, b in zip(start.objects, scene.objects, strict=True)
-        if not (
-            np.array_equal(a.position, b.position) and np.array_equal(a.quaternion, b.quaternion)
-        )
-    )
-    return scene, SettleOutcome(method, steady, moved, tuple(events))
 
 
 # --------------------------------------------------------------------------- execute, sense
@@ -764,7 +325,7 @@ def execute(
 
     Args:
         scene: The scene before the operation.
-        plan: A successful plan for ``obj`` (:class:`kinematics.planning.Plan`, or anything
+        plan: A successful plan for ``obj`` (:class:`kinematics.planning.MotionPlan`, or anything
             with ``success``, ``reason``, ``placed_pose`` and ``seconds``).
         obj: The name of the object picked and placed.
         noise: The noise model.
@@ -792,31 +353,40 @@ def execute(
     e = rng.standard_normal(3) * np.array(
         [noise.place_sigma_xy, noise.place_sigma_xy, noise.place_sigma_yaw]
     )
-    planned_obj = _with_pose(start, planned)
+    planned_obj = with_pose(start, planned)
     if grasp_failed:
         d, a = pose_error(start, planned_obj)
         return scene, ExecutionRecord(
-            obj, object_pose(start), planned.copy(), None, object_pose(start), True, e, None, d, a
+            object=obj,
+            start_pose=pose_matrix(start),
+            planned_pose=planned.copy(),
+            released_pose=None,
+            achieved_pose=pose_matrix(start),
+            grasp_failed=True,
+            control_noise=e,
+            settle=None,
+            position_error=d,
+            rotation_error=a,
         )
     released = np.eye(4)
     released[:3, :3] = (
         quat_to_matrix(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), e[2])) @ planned[:3, :3]
     )
     released[:3, 3] = planned[:3, 3] + np.array([e[0], e[1], 0.0])
-    out, outcome = settle_scene(scene.with_object(_with_pose(start, released)), obj, settle)
+    out, outcome = settle_scene(scene.with_object(with_pose(start, released)), obj, settle)
     achieved = out[obj]
     d, a = pose_error(achieved, planned_obj)
     record = ExecutionRecord(
-        obj,
-        object_pose(start),
-        planned.copy(),
-        released,
-        object_pose(achieved),
-        False,
-        e,
-        outcome,
-        d,
-        a,
+        object=obj,
+        start_pose=pose_matrix(start),
+        planned_pose=planned.copy(),
+        released_pose=released,
+        achieved_pose=pose_matrix(achieved),
+        grasp_failed=False,
+        control_noise=e,
+        settle=outcome,
+        position_error=d,
+        rotation_error=a,
     )
     return out, record
 
@@ -931,46 +501,39 @@ class _Goals:
         visiting = visiting | {n}
         cfg = self._cfg
         cur = self._cur[n]
-        t = object_pose(self._tgt[n])
+        t = pose_matrix(self._tgt[n])
         delta = np.eye(4)
         sup = [y for y in self._sup.get(n, ()) if y not in (TABLE, n)]
         if cfg.relative_to_support and len(sup) == 1 and sup[0] not in visiting:
             y = sup[0]
             self._visit(y, visiting)
             if self.ok[y]:
-                delta = object_pose(self._cur[y]) @ _rigid_inverse(self._target_eq[y])
+                delta = pose_matrix(self._cur[y]) @ rigid_inverse(self._target_eq[y])
                 if np.allclose(delta, np.eye(4), rtol=0.0, atol=1e-12):
                     delta = np.eye(4)  # the support is where the target has it: exact goal
         goal = delta @ t
         if cfg.symmetric:
-            goal[:3, :3] = _equivalent_rotation(cur.shape, goal[:3, :3], cur.rotation)
+            goal[:3, :3] = equivalent_rotation(cur.shape, goal[:3, :3], cur.rotation)
         self.pose[n] = goal
-        self._target_eq[n] = _rigid_inverse(delta) @ goal
+        self._target_eq[n] = rigid_inverse(delta) @ goal
         d = float(np.linalg.norm(cur.position - goal[:3, 3]))
-        a = _angle(cur.rotation, goal[:3, :3])
+        a = matrix_angle(cur.rotation, goal[:3, :3])
         if self._placed[n]:
             self.ok[n] = d <= cfg.accept_position and a <= cfg.accept_rotation
         else:
             self.ok[n] = d <= cfg.move_position and a <= cfg.move_rotation
 
     def object_at_goal(self, n: str) -> SceneObject:
-        return _with_pose(self._cur[n], self.pose[n])
+        return with_pose(self._cur[n], self.pose[n])
 
 
 def _occupants(current: Scene, goal_obj: SceneObject, ok: Mapping[str, bool]) -> set[str]:
     """Objects not yet in place that overlap the given object at its goal."""
-    backend = default_backend()
-    lo, hi = goal_obj.aabb()
-    out = set()
-    for w in current.objects:
-        if w.name == goal_obj.name or ok[w.name]:
-            continue
-        wlo, whi = w.aabb()
-        if float(np.max(np.maximum(wlo - hi, lo - whi))) > -tol.contact:
-            continue
-        if backend.signed_distance(goal_obj, w) < -tol.contact:
-            out.add(w.name)
-    return out
+    return {
+        w.name
+        for w in current.objects
+        if w.name != goal_obj.name and not ok[w.name] and penetrates(goal_obj, w)
+    }
 
 
 def build(
@@ -1011,7 +574,7 @@ def build(
         robot: The robot (passed to the planner).
         scene: The objects on the table now.
         target_scene: The arrangement to build: the same object names and shapes.
-        planner: ``planner(robot, scene, obj, target_pose[, config=...]) -> Plan``; default
+        planner: ``planner(robot, scene, obj, target_pose[, config=...]) -> MotionPlan``; default
             :func:`kinematics.planning.plan_pick_place` (imported when first needed).
         noise: The noise model (default :class:`NoiseModel`).
         rng: The random generator (default ``numpy.random.default_rng(0)``).
@@ -1087,9 +650,9 @@ def build(
                 lo, hi = g.aabb()
                 avoid.append((lo[:2], hi[:2]))
             o = current[x]
-            spot = _free_spot(
+            spot = nearest_free_spot(
                 current,
-                _flattened(o),
+                flattened(o),
                 o.position,
                 cfg.park_clearance,
                 cfg.settle.edge_margin,
@@ -1098,7 +661,7 @@ def build(
             )
             if spot is None:
                 break
-            purpose, target_pose = "park", object_pose(spot)
+            purpose, target_pose = "park", pose_matrix(spot)
         if purpose == "place":
             target_pose = _nudged(current, x, target_pose, cfg.nudge)
         pcfg = planner_config
@@ -1136,12 +699,10 @@ def _nudged(current: Scene, x: str, target_pose: Array, limit: float) -> Array:
     where the goal rests on that object (its bottom above the other's centre), otherwise
     horizontally away from the other's centre. Overlaps with the table lift the goal.
     """
-    from scenegen.collision import penetrations
-
     pose = np.array(target_pose, dtype=np.float64, copy=True)
     others = tuple(o for o in current.objects if o.name != x)
     for _ in range(4):
-        placed = _with_pose(current[x], pose)
+        placed = with_pose(current[x], pose)
         clash = [
             p for p in penetrations(current.replace(objects=(*others, placed))) if x in (p.a, p.b)
         ]
@@ -1157,7 +718,7 @@ def _nudged(current: Scene, x: str, target_pose: Array, limit: float) -> Array:
             n = float(np.linalg.norm(away))
             pose[:2, 3] += step * (away / n if n > 1e-9 else np.array([1.0, 0.0]))
     else:
-        placed = _with_pose(current[x], pose)
+        placed = with_pose(current[x], pose)
         if any(x in (p.a, p.b) for p in penetrations(current.replace(objects=(*others, placed)))):
             return target_pose
     if float(np.linalg.norm(pose[:3, 3] - target_pose[:3, 3])) > limit:
@@ -1194,41 +755,41 @@ def _operate(
     else:
         plan = plan_fn(robot, current, x, target_pose.copy(), config=planner_config)
     planning = float(getattr(plan, "seconds", time.perf_counter() - t0))
-    target_obj = _with_pose(current[x], target_pose)
+    target_obj = with_pose(current[x], target_pose)
     if not plan.success:
         d, _ = pose_error(current[x], target_obj)
         op = Operation(
-            x,
-            purpose,
-            target_pose,
-            False,
-            str(getattr(plan, "reason", "")),
-            False,
-            planning,
-            time.perf_counter() - t0,
-            math.nan,
-            d,
-            False,
-            None,
-            plan,
+            object=x,
+            purpose=purpose,
+            target_pose=target_pose,
+            plan_success=False,
+            plan_reason=str(getattr(plan, "reason", "")),
+            grasp_failed=False,
+            planning_seconds=planning,
+            seconds=time.perf_counter() - t0,
+            planned_error=math.nan,
+            target_error=d,
+            success=False,
+            execution=None,
+            plan=plan,
         )
         return op, current
     new, rec = execute(current, plan, x, noise, rng, settle=cfg.settle)
     d, a = pose_error(new[x], target_obj, cfg.symmetric)
     ok = not rec.grasp_failed and d <= cfg.accept_position and a <= cfg.accept_rotation
     op = Operation(
-        x,
-        purpose,
-        target_pose,
-        True,
-        str(getattr(plan, "reason", "")),
-        rec.grasp_failed,
-        planning,
-        time.perf_counter() - t0,
-        rec.position_error,
-        d,
-        ok,
-        rec,
-        plan,
+        object=x,
+        purpose=purpose,
+        target_pose=target_pose,
+        plan_success=True,
+        plan_reason=str(getattr(plan, "reason", "")),
+        grasp_failed=rec.grasp_failed,
+        planning_seconds=planning,
+        seconds=time.perf_counter() - t0,
+        planned_error=rec.position_error,
+        target_error=d,
+        success=ok,
+        execution=rec,
+        plan=plan,
     )
     return op, new

@@ -48,6 +48,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from scenegen.poses import pose_matrix
 from scenegen.scene import Scene
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 
@@ -291,13 +292,6 @@ def _table_box(extents: Tensor, thickness: float) -> tuple[Tensor, Tensor]:
 
 
 # ---------------------------------------------------------------------------------- SceneSDF
-def _pose_matrix(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, :3] = rotation
-    m[:3, 3] = position
-    return m
-
-
 _KERNELS = {"ball": _ball, "box": _box, "cylinder": _cylinder, "tray": _tray, "table": _aabox}
 
 
@@ -390,14 +384,14 @@ class SceneSDF:
         if groups["box"]:
             b = [objs[i] for i in groups["box"]]
             params["box"] = {
-                "pose": tensor([_pose_matrix(o.rotation, o.position) for o in b]),
+                "pose": tensor([pose_matrix(o) for o in b]),
                 "half": tensor([o.shape.half_extents() for o in b if isinstance(o.shape, Box)]),
             }
         if groups["cylinder"]:
             c = [objs[i] for i in groups["cylinder"]]
             cyl = [o.shape for o in c if isinstance(o.shape, Cylinder)]
             params["cylinder"] = {
-                "pose": tensor([_pose_matrix(o.rotation, o.position) for o in c]),
+                "pose": tensor([pose_matrix(o) for o in c]),
                 "radius": tensor([s.radius for s in cyl]),
                 "half_height": tensor([0.5 * s.height for s in cyl]),
             }
@@ -405,7 +399,7 @@ class SceneSDF:
             t = [objs[i] for i in groups["tray"]]
             trays = [o.shape for o in t if isinstance(o.shape, Tray)]
             params["tray"] = {
-                "pose": tensor([_pose_matrix(o.rotation, o.position) for o in t]),
+                "pose": tensor([pose_matrix(o) for o in t]),
                 "extents": tensor([list(s.extents) for s in trays]),
                 "wall": tensor([s.wall for s in trays]),
             }

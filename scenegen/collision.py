@@ -27,6 +27,7 @@ __all__ = [
     "Penetration",
     "default_backend",
     "fcl_parts",
+    "penetrates",
     "penetrations",
     "signed_distance",
     "table_penetration",
@@ -172,6 +173,31 @@ def _aabb_gap(a: SceneObject, b: SceneObject) -> float:
     la, ua = a.aabb()
     lb, ub = b.aabb()
     return float(np.max(np.maximum(lb - ua, la - ub)))
+
+
+def penetrates(
+    a: SceneObject,
+    b: SceneObject,
+    backend: CollisionBackend | None = None,
+    threshold: float | None = None,
+) -> bool:
+    """Whether two objects overlap by more than ``threshold``.
+
+    The bounding boxes are compared first; the backend is asked only when they overlap.
+
+    Args:
+        a: One object.
+        b: Another object.
+        backend: Collision backend (python-fcl by default).
+        threshold: Overlap that still counts as touching, metres (default ``tol.contact``).
+
+    Returns:
+        True if the surfaces overlap by more than the threshold.
+    """
+    thr = tol.contact if threshold is None else threshold
+    if _aabb_gap(a, b) > -thr:
+        return False
+    return (backend or _DEFAULT).signed_distance(a, b) < -thr
 
 
 def table_penetration(obj: SceneObject, table: Table) -> float:

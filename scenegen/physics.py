@@ -54,6 +54,8 @@ __all__ = [
     "DEFAULT_OPTIONS",
     "ObjectMotion",
     "SettleReport",
+    "import_mujoco",
+    "mujoco_available",
     "scene_to_mjcf",
     "settle",
 ]
@@ -96,12 +98,31 @@ _MISSING_MUJOCO = (
 )
 
 
-def _import_mujoco() -> ModuleType:
-    """Import MuJoCo, or fail with an :class:`ImportError` that says how to install it."""
+def mujoco_available() -> bool:
+    """Whether the MuJoCo extra (``torchsym[physics]``) can be imported."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def import_mujoco(missing: str = _MISSING_MUJOCO) -> ModuleType:
+    """Import MuJoCo, or fail with an :class:`ImportError` that says how to install it.
+
+    Args:
+        missing: The message of the ``ImportError`` (what needs MuJoCo, how to install it).
+
+    Returns:
+        The ``mujoco`` module.
+
+    Raises:
+        ImportError: If MuJoCo is not installed.
+    """
     try:
         import mujoco
     except ImportError as err:
-        raise ImportError(_MISSING_MUJOCO) from err
+        raise ImportError(missing) from err
     return mujoco
 
 
@@ -390,7 +411,7 @@ def settle(
     """
     if not duration >= 0.0:
         raise ValueError(f"duration must be >= 0, got {duration}")
-    mujoco = _import_mujoco()
+    mujoco = import_mujoco()
     xml = scene_to_mjcf(scene, friction, density, options=options)
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)

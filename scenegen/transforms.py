@@ -5,11 +5,14 @@ A quaternion maps local coordinates to world coordinates: ``p_world = R(q) @ p_l
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "IDENTITY",
+    "quat_between",
     "quat_from_axis_angle",
     "quat_from_matrix",
     "quat_multiply",
@@ -135,3 +138,26 @@ def rotation_angle(q1: ArrayLike, q2: ArrayLike) -> NDArray[np.float64]:
     q2 = q2 / np.linalg.norm(q2, axis=-1, keepdims=True)
     d = np.clip(np.abs(np.sum(q1 * q2, axis=-1)), 0.0, 1.0)
     return 2.0 * np.arccos(d)
+
+
+def quat_between(u: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+    """Quaternion of the smallest rotation taking unit vector ``u`` to unit vector ``v``.
+
+    Args:
+        u: Unit vector, shape ``3``.
+        v: Unit vector, shape ``3``.
+
+    Returns:
+        Unit quaternion, shape ``4`` (a half turn about an axis normal to ``u`` when ``v = -u``).
+    """
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    axis = np.cross(u, v)
+    s = float(np.linalg.norm(axis))
+    c = float(u @ v)
+    if s < 1e-12:
+        if c > 0:
+            return np.array([1.0, 0.0, 0.0, 0.0])
+        other = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        return quat_from_axis_angle(np.cross(u, other), math.pi)
+    return quat_from_axis_angle(axis, math.atan2(s, c))

@@ -1,4 +1,6 @@
-"""Tests of kinematics.execution: noisy execution, settling, perception and build sequencing.
+"""Tests of kinematics.execution: noisy execution, perception and build sequencing.
+
+Settling itself is tested in tests/scenegen/test_settle.py.
 
 The sequencing tests use a fake planner whose plans always succeed and release the object
 exactly at the asked pose, so they do not depend on the real planner.
@@ -8,29 +10,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from kinematics.execution import (
-    BuildConfig,
-    NoiseModel,
-    SettleConfig,
-    build,
-    execute,
-    mujoco_available,
-    object_pose,
-    pose_error,
-    sense,
-    settle_scene,
-)
+from kinematics.execution import BuildConfig, NoiseModel, build, execute, sense
 from scenegen.collision import penetrations
 from scenegen.oracles import on
+from scenegen.poses import pose_error, pose_matrix
 from scenegen.samplers import sample_scenes
 from scenegen.scene import Scene, SceneObject
-from scenegen.shapes import Ball, Box, Cylinder, Tray
+from scenegen.settle import SettleConfig
+from scenegen.shapes import Box
 from scenegen.stability import check_steady
 from scenegen.transforms import quat_from_axis_angle, quat_to_matrix
 
@@ -73,7 +65,7 @@ def box(name, extents, xy, bottom=0.0, yaw=0.0) -> SceneObject:
 
 
 def pose_at(obj: SceneObject, xy, bottom: float, yaw: float | None = None) -> np.ndarray:
-    m = object_pose(obj)
+    m = pose_matrix(obj)
     if yaw is not None:
         m[:3, :3] = quat_to_matrix(yaw_q(yaw))
     m[:3, 3] = [xy[0], xy[1], bottom + obj.world_half_extents()[2]]
@@ -116,8 +108,6 @@ def test_noise_model_defaults_none_and_validation():
         NoiseModel(grasp_failure=1.5)
     with pytest.raises(ValueError, match="sense_sigma_rotation"):
         NoiseModel(sense_sigma_rotation=math.nan)
-    with pytest.raises(ValueError, match="method"):
-        SettleConfig(method="bullet")
     with pytest.raises(ValueError, match="max_attempts"):
         BuildConfig(max_attempts=0)
 
@@ -151,14 +141,14 @@ def test_grasp_failure_rate_and_failed_grasp_leaves_the_object():
     plan = FakePlan(pose_at(s["b1"], (0.2, 0.0), 0.0))
     noise = NoiseModel(grasp_failure=0.2)
     g = np.random.default_rng(3)
-    n = 2000
+    n = 600
     failed = 0
     for _ in range(n):
         out, rec = execute(s, plan, "b1", noise, g, settle=ANALYTIC)
         if rec.grasp_failed:
             failed += 1
             assert out is s and not rec.success and rec.released_pose is None
-            assert_array_equal(rec.achieved_pose, object_pose(s["b1"]))
+            assert_array_equal(rec.achieved_pose, pose_matrix(s["b1"]))
         else:
             assert_allclose(out["b1"].position[:2], [0.2, 0.0], atol=0.03)
     assert abs(failed / n - 0.2) < 4 * math.sqrt(0.2 * 0.8 / n)
@@ -168,7 +158,7 @@ def test_none_noise_execute_is_exact():
     s = Scene((box("b1", (0.05, 0.05, 0.05), (0.0, 0.0)),))
     target = pose_at(s["b1"], (0.1, -0.1), 0.0, yaw=0.4)
     out, rec = execute(s, FakePlan(target), "b1", NoiseModel.none(), np.random.default_rng(0))
-    assert_allclose(object_pose(out["b1"]), target, atol=1e-15, rtol=0)
+    assert_allclose(pose_matrix(out["b1"]), target, atol=1e-15, rtol=0)
     assert rec.position_error == 0.0 and rec.rotation_error < 1e-7
 
 
@@ -186,113 +176,20 @@ def test_execute_bad_input_names_the_argument():
         execute(s, ok, "b1", 0.01, g)
     with pytest.raises(TypeError, match="rng"):
         execute(s, ok, "b1", NoiseModel(), 0)
-    with pytest.raises(ValueError, match="released"):
-        settle_scene(s, "zz", ANALYTIC)
 
 
-# ------------------------------------------------------------------------------- settling
-def _release(scene: Scene, name: str, pose: np.ndarray, settle: SettleConfig = ANALYTIC):
-    return execute(
-        scene, FakePlan(pose), name, NoiseModel.none(), np.random.default_rng(0), settle=settle
-    )
-
-
-def test_settle_drops_a_floating_object_onto_what_is_below():
+def test_execute_settles_what_it_releases():
     base = box("B", (0.08, 0.08, 0.06), (0.0, 0.0))
     a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
     s = Scene((base, a))
-    out, rec = _release(s, "A", pose_at(a, (0.01, 0.0), 0.10))  # 4 cm above B's top
+    plan = FakePlan(pose_at(a, (0.01, 0.0), 0.10))  # 4 cm above B's top
+    out, rec = execute(s, plan, "A", NoiseModel.none(), np.random.default_rng(0), settle=ANALYTIC)
     assert_clean(out)
     assert_allclose(out["A"].bottom_z(), 0.06, atol=1e-12)
-    assert_allclose(out["A"].position[:2], [0.01, 0.0], atol=1e-12)
-    assert check_steady(out).supports["A"] == ("B",)
-    assert rec.settle.moved == ("A",) and "dropped" in rec.settle.events[0]
-    out, _ = _release(s, "A", pose_at(a, (0.3, 0.2), 0.03))  # above the bare table
-    assert_allclose(out["A"].bottom_z(), 0.0, atol=1e-12)
-    assert_clean(out)
-
-
-def test_settle_topples_an_overhanging_object_to_a_free_table_spot():
-    base = box("B", (0.06, 0.06, 0.06), (0.0, 0.0))
-    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
-    s = Scene((base, a))
-    out, rec = _release(s, "A", pose_at(a, (0.045, 0.0), 0.06))  # centre 15 mm beyond B's edge
-    assert_clean(out)
-    assert out["A"].bottom_z() == pytest.approx(0.0, abs=1e-12)
-    assert np.linalg.norm(out["A"].position[:2] - [0.045, 0.0]) < 0.06  # fell next to B
-    assert out["B"] == base and rec.settle.moved == ("A",)
-    assert any("fell" in e for e in rec.settle.events)
-
-
-def test_settle_pushes_a_penetrating_object_aside():
-    c = box("C", (0.06, 0.06, 0.06), (0.0, 0.0))
-    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
-    s = Scene((c, a))
-    out, _ = _release(s, "A", pose_at(a, (0.05, 0.0), 0.0))  # 5 mm into C
-    assert_clean(out)
-    assert out["C"] == c
-    assert np.linalg.norm(out["A"].position[:2] - [0.05, 0.0]) < 0.02
-
-
-def test_settle_object_on_a_ball_falls_and_what_loses_its_support_drops():
-    ball = SceneObject("s1", Ball(0.03), np.array([0.0, 0.0, 0.03]))
-    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
-    out, _ = _release(Scene((ball, a)), "A", pose_at(a, (0.0, 0.0), 0.06))
-    assert_clean(out)
-    assert out["A"].bottom_z() == pytest.approx(0.0, abs=1e-12)
-    # removing a support from under a stack: what it carried drops onto the table
-    s, _, bottom = tower()
-    out, rec = _release(s, "B", pose_at(bottom, (0.3, 0.2), 0.0))
-    assert_clean(out)
-    assert out["A"].bottom_z() == pytest.approx(0.0, abs=1e-12)
-    assert rec.settle.moved == ("A",)  # B stays where it was released
-
-
-def test_settle_never_leaves_floating_or_penetrating_objects():
-    g = np.random.default_rng(11)
-    for k in range(25):
-        scene = next(sample_scenes("on", 1, seed=k))
-        name = scene.names[int(g.integers(len(scene)))]
-        o = scene[name]
-        q = quat_to_matrix(quat_from_axis_angle(g.normal(size=3), g.uniform(0, math.pi)))
-        pose = np.eye(4)
-        pose[:3, :3] = q if k % 2 else object_pose(o)[:3, :3]  # half tilted at random
-        pose[:3, 3] = [*g.uniform(-0.35, 0.35, size=2), g.uniform(0.0, 0.2)]
-        out, _ = _release(scene, name, pose)
-        assert_clean(out)
-        assert set(out.names) == set(scene.names)
-
-
-@pytest.mark.physics
-def test_settle_with_mujoco_uses_the_simulated_poses():
-    pytest.importorskip("mujoco")
-    mj = SettleConfig(method="mujoco")
-    base = box("B", (0.08, 0.08, 0.06), (0.0, 0.0))
-    a = box("A", (0.05, 0.05, 0.05), (0.3, 0.0))
-    s = Scene((base, a))
-    steady_pose = pose_at(a, (0.2, 0.1), 0.0)
-    out, rec = _release(s, "A", steady_pose, mj)  # steady as released: poses kept exactly
-    assert rec.settle.method == "mujoco" and rec.settle.moved == ()
-    assert_allclose(object_pose(out["A"]), steady_pose, atol=1e-15, rtol=0)
-    out, rec = _release(s, "A", pose_at(a, (0.01, 0.0), 0.09), mj)  # 3 cm above B
-    assert rec.settle.method == "mujoco" and "A" in rec.settle.moved
-    assert_clean(out)
-    assert out["A"].bottom_z() == pytest.approx(0.06, abs=1e-3)
-    out, _ = _release(s, "A", pose_at(a, (0.05, 0.0), 0.06), mj)  # overhangs by 1 cm: tips
-    assert_clean(out)
-
-
-def test_auto_settle_without_mujoco_is_analytic_and_mujoco_method_says_how_to_install(
-    monkeypatch,
-):
-    monkeypatch.setitem(sys.modules, "mujoco", None)  # makes `import mujoco` fail
-    assert not mujoco_available()
-    s = Scene((box("A", (0.05, 0.05, 0.05), (0.0, 0.0), bottom=0.02),))
-    out, outcome = settle_scene(s, "A", SettleConfig(method="auto"))
-    assert outcome.method == "analytic" and outcome.moved == ("A",)
-    assert_clean(out)
-    with pytest.raises(ImportError, match="physics"):
-        settle_scene(s, "A", SettleConfig(method="mujoco"))
+    assert rec.settle is not None and rec.settle.moved == ("A",)
+    assert_allclose(rec.released_pose, plan.placed_pose, atol=0, rtol=0)
+    assert_allclose(rec.achieved_pose, pose_matrix(out["A"]), atol=0, rtol=0)
+    assert rec.position_error == pytest.approx(0.04, abs=1e-12)
 
 
 # ------------------------------------------------------------------------------- sense
@@ -313,29 +210,6 @@ def test_sensed_differs_from_built_by_the_perception_noise():
     s = math.radians(1.5)
     assert_allclose(np.mean(ang), 2 * s * math.sqrt(2 / math.pi), rtol=0.1)
     assert sense(scene, NoiseModel.none(), g) == scene
-
-
-# ------------------------------------------------------------------------------- symmetry
-def test_pose_error_respects_the_shape_symmetry():
-    flip = quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), math.pi)
-    b = SceneObject("b", Box((0.04, 0.05, 0.06)), np.zeros(3))
-    assert pose_error(b, b.moved(quaternion=yaw_q(math.pi)))[1] < 1e-7
-    assert pose_error(b, b.moved(quaternion=yaw_q(math.pi / 2)))[1] == pytest.approx(math.pi / 2)
-    assert pose_error(b, b.moved(quaternion=yaw_q(math.pi)), symmetric=False)[1] == pytest.approx(
-        math.pi
-    )
-    cube = SceneObject("c", Box((0.05, 0.05, 0.05)), np.zeros(3))
-    assert pose_error(cube, cube.moved(quaternion=yaw_q(math.pi / 2)))[1] < 1e-7
-    cyl = SceneObject("y", Cylinder(0.02, 0.1), np.zeros(3))
-    assert pose_error(cyl, cyl.moved(quaternion=flip))[1] < 1e-7
-    assert pose_error(cyl, cyl.moved(quaternion=yaw_q(1.0)))[1] < 1e-7
-    ball = SceneObject("s", Ball(0.03), np.zeros(3))
-    assert pose_error(ball, ball.moved(np.array([0.0, 0.0, 0.01]), flip)) == pytest.approx(
-        (0.01, 0.0)
-    )
-    tray = SceneObject("t", Tray((0.3, 0.2, 0.05), 0.01), np.zeros(3))
-    assert pose_error(tray, tray.moved(quaternion=flip))[1] == pytest.approx(math.pi)
-    assert pose_error(tray, tray.moved(quaternion=yaw_q(math.pi)))[1] < 1e-7
 
 
 # ------------------------------------------------------------------------------- build

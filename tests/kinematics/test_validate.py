@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from kinematics.planning import home_configuration, pose_matrix
+from kinematics.planning import home_configuration
 from kinematics.robot import Robot
 from kinematics.validate import TrajectoryValidator, interpolate
+from scenegen.poses import pose_matrix
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Box
 
