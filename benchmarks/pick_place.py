@@ -39,9 +39,10 @@ from collections.abc import Iterator
 import numpy as np
 import torch
 
-from kinematics.planning import Plan, PlannerConfig, plan_pick_place, pose_matrix
+from kinematics.planning import MotionPlan, PlannerConfig, plan_pick_place
 from kinematics.robot import Robot
 from kinematics.validate import TrajectoryValidator
+from scenegen.poses import pose_matrix
 from scenegen.samplers import sample_scene, scene_rng
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Box, Cylinder, Tray
@@ -178,7 +179,7 @@ def queries(n: int, seed: int) -> Iterator[tuple[str, Scene, str, np.ndarray, st
         yield task, scene, obj.name, pose_matrix(target), kind
 
 
-def recheck(robot: Robot, scene: Scene, obj: str, plan: Plan) -> tuple[int, int]:
+def recheck(robot: Robot, scene: Scene, obj: str, plan: MotionPlan) -> tuple[int, int]:
     """Independent re-validation of a plan: ``(collisions, limit violations)``."""
     v = TrajectoryValidator(robot, scene)
     reach = v.validate(torch.cat([plan.reach, plan.grasp_q[None]]), grasped=obj, substeps=8)

@@ -103,10 +103,12 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from kinematics.errors import PlanningError
 from kinematics.robot import DEFAULT_ARM_JOINTS, Robot
 from kinematics.sdf import SceneSDF
 from kinematics.validate import TrajectoryValidator, Validation
 from scenegen.collision import penetrations
+from scenegen.poses import pose_matrix
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 from scenegen.transforms import quat_from_matrix
@@ -115,8 +117,8 @@ __all__ = [
     "HOME_ARM",
     "CostWeights",
     "GraspResult",
+    "MotionPlan",
     "PlaceResult",
-    "Plan",
     "PlannerConfig",
     "collision_cost",
     "home_configuration",
@@ -126,7 +128,6 @@ __all__ = [
     "plan_grasp",
     "plan_pick_place",
     "plan_place",
-    "pose_matrix",
     "rotation_error",
     "smoothness_cost",
     "surface_normals",
@@ -142,7 +143,7 @@ _IGNORE = -1.0  # a margin below any signed distance that occurs: the pair is no
 
 
 # ------------------------------------------------------------------------------ configuration
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class CostWeights:
     """Weights of the cost terms (see the module docstring for the terms).
 
@@ -173,7 +174,7 @@ class CostWeights:
     place_rotation: float = 30.0
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class PlannerConfig:
     """Settings of the planner.
 
@@ -273,7 +274,7 @@ class PlannerConfig:
 
 
 # ------------------------------------------------------------------------------------ results
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class GraspResult:
     """A planned grasp.
 
@@ -300,7 +301,7 @@ class GraspResult:
     seconds: float
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class PlaceResult:
     """A planned placement.
 
@@ -329,9 +330,9 @@ class PlaceResult:
     seconds: float
 
 
-@dataclasses.dataclass
-class Plan:
-    """A pick-and-place plan.
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MotionPlan:
+    """A pick-and-place motion plan (trajectories of the robot, not a symbolic plan).
 
     Attributes:
         success: Both trajectories validated and the placement is within tolerance.
@@ -449,16 +450,14 @@ def opposedness_cost(normals: Tensor, weights: Tensor | None = None) -> Tensor:
     return c.reshape(normals.shape[0], -1).sum(-1)
 
 
-def pose_matrix(obj: SceneObject) -> NDArray[np.float64]:
-    """World pose ``4 x 4`` of a scene object's frame (the centre of its bounding box)."""
-    m = np.eye(4)
-    m[:3, :3] = obj.rotation
-    m[:3, 3] = obj.position
-    return m
+def _placement_turns(obj: SceneObject) -> tuple[str, list[NDArray[np.float64]]]:
+    """The rotation mode (``"free"``, ``"axis"``, ``"full"``) and the half turns tried as seeds.
 
-
-def _symmetries(obj: SceneObject) -> tuple[str, list[NDArray[np.float64]]]:
-    """The rotation mode (``"free"``, ``"axis"``, ``"full"``) and local symmetry rotations."""
+    Not the symmetry group of the shape (:func:`scenegen.poses.symmetries`): the planner seeds
+    its placements with the identity and the half turns about the local axes that every box
+    (or tray, or cylinder's axis) has, whatever its extents, so a cube's quarter turns are not
+    tried, and :func:`rotation_error` judges a placement up to these turns only.
+    """
     s = obj.shape
     if isinstance(s, Ball):
         return "free", [np.eye(3)]
@@ -486,7 +485,7 @@ def rotation_error(
     Returns:
         The angle in radians.
     """
-    mode, syms = _symmetries(obj)
+    mode, syms = _placement_turns(obj)
     if mode == "free":
         return 0.0
     if mode == "axis":
@@ -1650,7 +1649,8 @@ def plan_grasp(
             if g.ok:
                 return g
             first = first or g
-    assert first is not None
+    if first is None:
+        raise PlanningError(f"plan_grasp: no grasp candidate was produced for {obj!r}")
     return first
 
 
@@ -1770,7 +1770,8 @@ class _PlaceProblem:
         d = self.sdf(centres) - kin.radii[:, None]
         dh = self.sdf(held) - self.pts_r[:, None]
         t = {"smooth": smooth}
-        assert lay.held_margins is not None and lay.arm_margins is not None
+        if lay.held_margins is None or lay.arm_margins is None:
+            raise PlanningError("place costs: the layout has no margins for the held object")
         t["collision"] = (
             collision_cost(d, lay.margins)
             + collision_cost(dh, lay.held_margins)
@@ -1801,7 +1802,7 @@ class _PlaceProblem:
 
 def _target_rotations(obj: SceneObject, target: NDArray[np.float64]) -> list[NDArray[np.float64]]:
     """Equivalent target orientations of the object (symmetries, free yaws)."""
-    mode, syms = _symmetries(obj)
+    mode, syms = _placement_turns(obj)
     base = [target[:3, :3] @ g for g in syms]
     if mode == "full":
         return base
@@ -1927,16 +1928,16 @@ def _plan_place(
     def failed(reason: str, traj: Tensor | None = None) -> PlaceResult:
         traj = q0_64[None] if traj is None else traj
         return PlaceResult(
-            False,
-            reason,
-            traj.to(device=robot.device, dtype=robot.dtype),
-            np.full((4, 4), np.nan),
-            math.inf,
-            math.inf,
-            {},
-            -1,
-            None,
-            time.perf_counter() - t0,
+            ok=False,
+            reason=reason,
+            trajectory=traj.to(device=robot.device, dtype=robot.dtype),
+            placed_pose=np.full((4, 4), np.nan),
+            placement_error=math.inf,
+            rotation_error=math.inf,
+            costs={},
+            seed=-1,
+            validation=None,
+            seconds=time.perf_counter() - t0,
         )
 
     clash = _target_clash(scene, obj, target_pose)
@@ -1948,7 +1949,7 @@ def _plan_place(
     supports = _supports(sdf, pts, radii, target_pose)
     q0 = q0_64.to(dt)
     arm = kin.arm
-    mode, _ = _symmetries(held)
+    mode, _ = _placement_turns(held)
     rots = _target_rotations(held, target_pose)
     # seeds: each equivalent target orientation x arm guesses, warm-started by IK
     start_pose = robot64.palm_pose(q0_64).numpy() @ pto
@@ -2072,7 +2073,8 @@ def _plan_place(
             return result
         best = best or result
         logger.debug("place seed %d: %s", i, reason)
-    assert best is not None
+    if best is None:
+        raise PlanningError(f"plan_place: no placement candidate was produced for {obj!r}")
     return best
 
 
@@ -2084,7 +2086,7 @@ def plan_pick_place(
     target_pose: NDArray[np.float64],
     q_start: Tensor | None = None,
     config: PlannerConfig | None = None,
-) -> Plan:
+) -> MotionPlan:
     """Plan picking an object and placing it at a target pose.
 
     The grasp seeds are validated best first; for each validated grasp (at most
@@ -2116,26 +2118,26 @@ def plan_pick_place(
         empty = torch.empty(0, robot.dof, dtype=robot.dtype, device=robot.device)
         nan = np.full((4, 4), np.nan)
         logger.info("pick-place of %s: %s", obj, clash)
-        return Plan(
-            False,
-            clash,
-            empty,
-            torch.full((robot.dof,), math.nan, dtype=robot.dtype, device=robot.device),
-            empty,
-            nan,
-            nan,
-            math.inf,
-            math.inf,
-            {},
-            time.perf_counter() - t0,
-            {},
+        return MotionPlan(
+            success=False,
+            reason=clash,
+            reach=empty,
+            grasp_q=torch.full((robot.dof,), math.nan, dtype=robot.dtype, device=robot.device),
+            place=empty,
+            palm_T_object=nan,
+            placed_pose=nan,
+            placement_error=math.inf,
+            rotation_error=math.inf,
+            costs={},
+            seconds=time.perf_counter() - t0,
+            validation={},
         )
     with _threads(config.threads):
         grasp: GraspResult | None = None
         place: PlaceResult | None = None
         tried = 0
         base = _robot_as(robot, torch.float64).base_pose[:2, 3].numpy()
-        mode, _ = _symmetries(scene[obj])
+        mode, _ = _placement_turns(scene[obj])
         hint = _PlaceHint(
             np.stack(_target_rotations(scene[obj], target_pose)),
             _good_approach(target_pose[:2, 3], base, config.tilt),
@@ -2153,26 +2155,27 @@ def plan_pick_place(
                 place = p
             if p.ok or tried >= config.grasp_attempts:
                 break
-    assert grasp is not None
+    if grasp is None:
+        raise PlanningError(f"plan_pick_place: no grasp candidate was produced for {obj!r}")
     seconds = time.perf_counter() - t0
     costs = {f"grasp/{k}": v for k, v in grasp.costs.items()}
     validation = {"reach": grasp.validation} if grasp.validation is not None else {}
     if place is None:
         logger.info("pick-place of %s failed: %s (%.2f s)", obj, grasp.reason, seconds)
         empty = torch.empty(0, robot.dof, dtype=robot.dtype, device=robot.device)
-        return Plan(
-            False,
-            grasp.reason,
-            grasp.trajectory,
-            grasp.grasp_q,
-            empty,
-            grasp.palm_T_object,
-            np.full((4, 4), np.nan),
-            math.inf,
-            math.inf,
-            costs,
-            seconds,
-            validation,
+        return MotionPlan(
+            success=False,
+            reason=grasp.reason,
+            reach=grasp.trajectory,
+            grasp_q=grasp.grasp_q,
+            place=empty,
+            palm_T_object=grasp.palm_T_object,
+            placed_pose=np.full((4, 4), np.nan),
+            placement_error=math.inf,
+            rotation_error=math.inf,
+            costs=costs,
+            seconds=seconds,
+            validation=validation,
         )
     costs.update({f"place/{k}": v for k, v in place.costs.items()})
     if place.validation is not None:
@@ -2185,7 +2188,7 @@ def plan_pick_place(
         seconds,
         1000 * place.placement_error,
     )
-    return Plan(
+    return MotionPlan(
         success=place.ok and grasp.ok,
         reason=reason,
         reach=grasp.trajectory,

@@ -64,6 +64,8 @@ from pytorch_kinematics.urdf_parser_py import urdf as urdf_model
 from pytorch_kinematics.urdf_parser_py import xml_reflection
 from torch import Tensor
 
+from kinematics.errors import RobotDescriptionError
+
 __all__ = [
     "DEFAULT_ARM_JOINTS",
     "DEFAULT_FINGERTIPS",
@@ -72,7 +74,6 @@ __all__ = [
     "DEFAULT_URDF",
     "CollisionPrimitive",
     "Robot",
-    "RobotDescriptionError",
 ]
 
 logger = logging.getLogger(__name__)
@@ -104,20 +105,7 @@ _SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 _MAX_SPHERES_PER_AXIS = 8
 
 
-class RobotDescriptionError(ValueError):
-    """A robot description is missing, malformed or does not match the names asked for.
-
-    Attributes:
-        source: The URDF file, or ``"<urdf text>"`` when the description was given as text.
-    """
-
-    def __init__(self, message: str, source: str) -> None:
-        self.message = message
-        self.source = source
-        super().__init__(f"{source}: {message}")
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class CollisionPrimitive:
     """One collision primitive of a link, as written in the URDF.
 
@@ -861,7 +849,7 @@ def _link_primitives(tree: _Tree, link: str) -> tuple[CollisionPrimitive, ...]:
             raise RobotDescriptionError(
                 f"link '{link}' has a {kind} of non-positive size {size}", tree.source
             )
-        prims.append(CollisionPrimitive(link, kind, size, pose))
+        prims.append(CollisionPrimitive(link=link, kind=kind, size=size, pose=pose))
     return tuple(prims)
 
 

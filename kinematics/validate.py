@@ -35,7 +35,7 @@ __all__ = ["Collision", "TrajectoryValidator", "Validation", "interpolate"]
 _TABLE = "table"
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class Collision:
     """One overlap found on a swept configuration.
 
@@ -52,7 +52,7 @@ class Collision:
     depth: float
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class Validation:
     """The verdict on a trajectory.
 
@@ -211,7 +211,7 @@ class TrajectoryValidator:
                     if (link, name) in found or not self._near(world[:3, 3], r, name):
                         continue
                     if any(self._overlap(obj, p)[0] for p in parts):
-                        found[(link, name)] = Collision(step, link, name, 0.0)
+                        found[(link, name)] = Collision(step=step, part=link, other=name, depth=0.0)
             if held is None:
                 continue
             T = poses[step, palm] @ held[1]
@@ -230,7 +230,7 @@ class TrajectoryValidator:
                         if hit:
                             depth = max(depth, d)
                 if depth > tol.contact:
-                    found[key] = Collision(step, key[0], name, depth)
+                    found[key] = Collision(step=step, part=key[0], other=name, depth=depth)
             # the robot's arm must not touch the held object either
             for li, link, is_hand, local, obj, r in self._prims:
                 if is_hand:
@@ -244,7 +244,7 @@ class TrajectoryValidator:
                     w = T @ local_pose
                     moving.setTransform(fcl.Transform(w[:3, :3], w[:3, 3]))
                     if self._overlap(obj, moving)[0]:
-                        found[key] = Collision(step, link, key[1], 0.0)
+                        found[key] = Collision(step=step, part=link, other=key[1], depth=0.0)
                         break
         collisions = tuple(sorted(found.values(), key=lambda c: c.step))
         return Validation(

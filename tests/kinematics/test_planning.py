@@ -11,7 +11,7 @@ import torch
 
 from kinematics import planning
 from kinematics.planning import (
-    Plan,
+    MotionPlan,
     PlannerConfig,
     collision_cost,
     home_configuration,
@@ -20,7 +20,6 @@ from kinematics.planning import (
     opposedness_cost,
     plan_grasp,
     plan_pick_place,
-    pose_matrix,
     rotation_error,
     smoothness_cost,
     surface_normals,
@@ -28,6 +27,7 @@ from kinematics.planning import (
 from kinematics.robot import Robot
 from kinematics.sdf import SceneSDF
 from kinematics.validate import TrajectoryValidator
+from scenegen.poses import pose_matrix
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 
@@ -50,7 +50,7 @@ def easy_target() -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def easy_plan(robot: Robot) -> Plan:
+def easy_plan(robot: Robot) -> MotionPlan:
     return plan_pick_place(robot, easy_scene(), "b1", easy_target())
 
 
@@ -213,7 +213,7 @@ def test_grasp_terms_at_the_warm_start(robot: Robot) -> None:
 
 
 # ------------------------------------------------------------------------------- plans
-def test_easy_plan_succeeds_and_validates(robot: Robot, easy_plan: Plan) -> None:
+def test_easy_plan_succeeds_and_validates(robot: Robot, easy_plan: MotionPlan) -> None:
     plan = easy_plan
     assert plan.success, plan.reason
     assert plan.reason == ""
@@ -229,7 +229,7 @@ def test_easy_plan_succeeds_and_validates(robot: Robot, easy_plan: Plan) -> None
     assert plan.seconds > 0 and "grasp/fingertip" in plan.costs and "place/total" in plan.costs
 
 
-def test_easy_plan_keeps_limits_and_revalidates(robot: Robot, easy_plan: Plan) -> None:
+def test_easy_plan_keeps_limits_and_revalidates(robot: Robot, easy_plan: MotionPlan) -> None:
     plan = easy_plan
     for traj in (plan.reach, plan.place, plan.grasp_q[None]):
         assert bool(((traj >= robot.lower) & (traj <= robot.upper)).all())
@@ -250,7 +250,7 @@ def test_easy_plan_keeps_limits_and_revalidates(robot: Robot, easy_plan: Plan) -
     assert np.allclose(held, pose_matrix(scene["b1"]), atol=1e-9)
 
 
-def test_a_second_pick_starts_from_the_release(robot: Robot, easy_plan: Plan) -> None:
+def test_a_second_pick_starts_from_the_release(robot: Robot, easy_plan: MotionPlan) -> None:
     """After a release the fingers are next to the placed object: the reach backs off first."""
     assert easy_plan.success
     moved = easy_scene()["b1"].moved(easy_plan.placed_pose[:3, 3].copy())
@@ -308,8 +308,9 @@ def test_target_inside_another_object_fails_with_a_reason(robot: Robot) -> None:
 
 def test_batched_seeds_give_the_plan_of_sequential_seeds(robot: Robot) -> None:
     scene = easy_scene()
-    batched = plan_grasp(robot, scene, "b1", config=FAST)
-    sequential = plan_grasp(robot, scene, "b1", config=dataclasses.replace(FAST, batched=False))
+    few = dataclasses.replace(FAST, seeds=4, trajectory_seeds=2)  # a batch, one at a time: 4 x
+    batched = plan_grasp(robot, scene, "b1", config=few)
+    sequential = plan_grasp(robot, scene, "b1", config=dataclasses.replace(few, batched=False))
     assert batched.ok and sequential.ok
     assert batched.seed == sequential.seed
     assert torch.allclose(batched.trajectory, sequential.trajectory, atol=1e-4)

@@ -17,6 +17,7 @@ import pytorch_kinematics as pk
 import torch
 from torch.testing import assert_close
 
+from kinematics.errors import RobotDescriptionError
 from kinematics.robot import (
     DEFAULT_ARM_JOINTS,
     DEFAULT_FINGERTIPS,
@@ -24,7 +25,6 @@ from kinematics.robot import (
     DEFAULT_PALM,
     CollisionPrimitive,
     Robot,
-    RobotDescriptionError,
 )
 from scenegen.scene import Table
 
