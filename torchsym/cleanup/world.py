@@ -1,6 +1,4 @@
-"""The clean-up world of the paper's experiment 3 (Fig. 4).
-
-A table, the robot's motor primitives on it, and what the robot perceives of it.
+"""The clean-up world of the paper's experiment 3 (Fig. 4): a table and the robot's hand.
 
 :class:`CleanupWorld` holds the true geometry, a :class:`~scenegen.scene.Scene` of what is on
 the table (a clean-up table from :func:`scenegen.samplers.sample_scenes`: tray ``t1`` red,
@@ -11,7 +9,7 @@ through :meth:`CleanupWorld.step`:
 - ``closeHandAround(X)``: grab X. Needs an empty hand and X neither a tray nor unknown. Fails
   (nothing changes) with probability :attr:`CleanupNoise.grasp_failure`. The grabbed object
   leaves the table; whatever rested on it falls onto what is below (the settle rules of
-  :func:`kinematics.execution.settle_scene`).
+  :func:`scenegen.settle.settle_scene`).
 - ``openHandOver(X)``: release the held object over X (X another object on the table).
 
   - X a tray: the hand aims at the free spot of the tray's floor farthest from the objects
@@ -30,31 +28,12 @@ An invalid action (an open with an empty hand, a close with a full one, closing 
 opening over the held object itself or an unknown object, ``openHandAt`` of an object that is
 not held) changes nothing: the rules must learn that. A release that the settle rules cannot
 make steady (no free spot left) also changes nothing. The result of every release is settled
-analytically (:func:`~kinematics.execution.settle_scene` with ``method="analytic"``, about
-10 ms a step); pass a :class:`~kinematics.execution.SettleConfig` with ``method="mujoco"`` to
-simulate instead.
+analytically (:func:`~scenegen.settle.settle_scene` with ``method="analytic"``, about 10 ms a
+step); pass a :class:`~scenegen.settle.SettleConfig` with ``method="mujoco"`` to simulate
+instead.
 
-Observation (:meth:`CleanupWorld.observe`, :func:`perceive`): the symbolic state holds
-
-- type and colour atoms of every object, the held one included: ``box(X)``, ``ball(X)``,
-  ``tray(X)`` and ``red(X)``, ``blue(X)`` (boxes and balls have random colours and may be red
-  or blue too);
-- ``inhand(X)`` for the held object;
-- ``on(X,Y)`` by the oracle (:data:`scenegen.oracles.ORACLES`) over ordered pairs of objects
-  on the table;
-- ``inside(X,T)`` for every object X on the table that is not a tray and every tray T, by the
-  *grounding*: ``"oracle"`` (0 or 1) or a learned :class:`~torchsym.symbols.symbol.Symbol` (its
-  probability; the state holds the atom when it exceeds 0.5).
-
-The held object is not on the table: no ``on`` or ``inside`` atom mentions it. The *belief* is
-the state's atoms with probability 1 plus every ``inside`` pair with its probability.
-
-Reward: always by the oracle. :func:`objects_in_place` counts the balls inside the blue tray
-and the boxes inside the red one; the reward of action ``k`` is that count after it minus the
-count before (grabbing never pays, putting does), and the discounted cumulative reward after
-action ``t`` is ``sum_{k<=t} discount^(k-1) r_k`` (:func:`cumulative_rewards`). The optimal
-behaviour, every action succeeding as intended, grabs and puts each misplaced object in turn
-(:func:`optimal_actions`); its curve has the closed form of :func:`optimal_curve`.
+What the robot perceives is :mod:`torchsym.cleanup.perception` (:meth:`CleanupWorld.observe`);
+the reward is :mod:`torchsym.cleanup.goals` (:meth:`CleanupWorld.in_place`).
 
 Example:
     >>> from scenegen.samplers import sample_scenes
@@ -71,54 +50,32 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
-from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from kinematics.execution import SettleConfig, SettleError, settle_scene
 from scenegen.collision import signed_distance
-from scenegen.oracles import ORACLES
-from scenegen.samplers.placement import Retry, Workspace, free_spot, yaw
+from scenegen.errors import Retry, SettleError
+from scenegen.samplers.placement import Workspace, free_spot, yaw
 from scenegen.scene import Scene, SceneObject
+from scenegen.settle import SettleConfig, settle_scene
 from scenegen.shapes import Ball, Box, Tray
 from scenegen.transforms import quat_from_matrix, quat_multiply
-from torchsym.symbols.features import Situation
+from torchsym.cleanup.goals import objects_in_place
+from torchsym.cleanup.perception import Grounding, observe
+from torchsym.cleanup.snapshot import Snapshot
 from torchsym.relational.atoms import Atom, State, parse_atom
-from torchsym.symbols.symbol import Symbol
 
-__all__ = [
-    "ACTIONS",
-    "COLOR_PREDICATES",
-    "CleanupNoise",
-    "CleanupWorld",
-    "Grounding",
-    "Snapshot",
-    "belief_state",
-    "cumulative_rewards",
-    "goal_atoms",
-    "objects_in_place",
-    "observe",
-    "optimal_actions",
-    "optimal_curve",
-    "perceive",
-]
+__all__ = ["ACTIONS", "CleanupNoise", "CleanupWorld"]
 
 ACTIONS = ("closeHandAround", "openHandOver", "openHandAt")
 """The motor primitives, each an action predicate of arity 1."""
 
-COLOR_PREDICATES = ("red", "blue")
-"""The colours the robot perceives as atoms (the trays' colours)."""
-
-Grounding = str | Symbol
-"""A grounding of ``inside``: ``"oracle"`` or a learned binary :class:`Symbol`."""
-
 Array = NDArray[np.float64]
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class CleanupNoise:
     """The noise of the motor primitives.
 
@@ -151,180 +108,7 @@ class CleanupNoise:
     @classmethod
     def none(cls) -> CleanupNoise:
         """Every action succeeds exactly as intended."""
-        return cls(0.0, 0.0, 0.0, 0.0)
-
-
-@dataclasses.dataclass(frozen=True)
-class Snapshot:
-    """The true world at one moment: what is on the table and what is in the hand.
-
-    Attributes:
-        scene: The objects on the table (the held object is not among them).
-        held: The held object (with the pose it had when it was grabbed), or ``None``.
-    """
-
-    scene: Scene
-    held: SceneObject | None = None
-
-    @property
-    def objects(self) -> list[SceneObject]:
-        """Every object, the held one last."""
-        return [*self.scene.objects, *([self.held] if self.held is not None else [])]
-
-    @property
-    def names(self) -> list[str]:
-        """Every object's name, the held one last."""
-        return [o.name for o in self.objects]
-
-
-def _tray_named(objects: Iterable[SceneObject], color: str) -> str | None:
-    for o in objects:
-        if isinstance(o.shape, Tray) and o.color == color:
-            return o.name
-    return None
-
-
-def goal_atoms(world: CleanupWorld | Snapshot | Scene) -> list[Atom]:
-    """The atoms the clean-up task wants true (the planner's reward counts them).
-
-    ``inside(ball, blue tray)`` and ``inside(box, red tray)`` for every ball and box.
-
-    Args:
-        world: A world, snapshot or scene.
-
-    Returns:
-        The goal atoms, in object order.
-    """
-    objs = _objects(world)
-    red, blue = _tray_named(objs, "red"), _tray_named(objs, "blue")
-    out = []
-    for o in objs:
-        if o.kind == "ball" and blue is not None:
-            out.append(Atom("inside", (o.name, blue)))
-        elif o.kind == "box" and red is not None:
-            out.append(Atom("inside", (o.name, red)))
-    return out
-
-
-def _objects(world: CleanupWorld | Snapshot | Scene) -> list[SceneObject]:
-    if isinstance(world, CleanupWorld):
-        return world.snapshot().objects
-    if isinstance(world, Snapshot):
-        return world.objects
-    return list(world.objects)
-
-
-def _scene(world: CleanupWorld | Snapshot | Scene) -> Scene:
-    if isinstance(world, CleanupWorld):
-        return world.scene
-    if isinstance(world, Snapshot):
-        return world.scene
-    return world
-
-
-def objects_in_place(world: CleanupWorld | Snapshot | Scene) -> int:
-    """The real reward's count: balls inside the blue tray plus boxes inside the red one.
-
-    Always by the oracle; a held object is not in any tray.
-
-    Args:
-        world: A world, snapshot or scene.
-    """
-    scene = _scene(world)
-    inside = ORACLES["inside"]
-    return sum(1 for a in goal_atoms(world) if a.args[0] in scene and inside(scene, *a.args))
-
-
-def cumulative_rewards(counts: Sequence[int], discount: float) -> list[float]:
-    """Discounted cumulative rewards from the in-place counts before and after each action.
-
-    Args:
-        counts: :func:`objects_in_place` before the first action and after each of ``T``
-            actions (``T + 1`` values).
-        discount: ``gamma``.
-
-    Returns:
-        ``T + 1`` values: ``c_0 = 0`` and ``c_t = sum_{k<=t} gamma^(k-1) (n_k - n_{k-1})``.
-
-    Example:
-        >>> cumulative_rewards([1, 1, 2, 2, 1], 0.5)
-        [0.0, 0.0, 0.5, 0.5, 0.375]
-    """
-    out = [0.0]
-    for k in range(1, len(counts)):
-        out.append(out[-1] + discount ** (k - 1) * (counts[k] - counts[k - 1]))
-    return out
-
-
-def optimal_actions(
-    world: CleanupWorld | Snapshot | Scene, settle: SettleConfig | None = None
-) -> list[Atom]:
-    """The grab/put sequence that tidies the table when every action succeeds as intended.
-
-    Each misplaced ball or box (not inside its tray), the highest first (nothing is taken
-    from under another object), in turn: ``closeHandAround(X)``, ``openHandOver(T)``, tried
-    in a noise-free copy of the world and kept when X ends inside T. An object that cannot be
-    put inside its tray even so (a ball or box too tall for a shallow tray has its centre
-    above the rim, which the ``inside`` oracle does not count; no room left) is skipped. A
-    held object is put first (into its tray, else on the table).
-
-    Args:
-        world: A world, snapshot or scene.
-        settle: How the noise-free copy settles releases (default analytic).
-
-    Returns:
-        The actions; ``len(...) // 2`` objects get in place (``optimal_curve``'s ``m``).
-    """
-    snap = world.snapshot() if isinstance(world, CleanupWorld) else world
-    if isinstance(snap, Scene):
-        snap = Snapshot(snap)
-    sim = CleanupWorld(
-        snap.scene.replace(objects=tuple(snap.objects)), 0, CleanupNoise.none(), settle
-    )
-    sim.restore(snap)
-    out: list[Atom] = []
-    if snap.held is not None:
-        goal = [a for a in goal_atoms(sim) if a.args[0] == snap.held.name]
-        a = Atom("openHandOver", (goal[0].args[1],)) if goal else Atom("openHandAt", (sim.held,))
-        sim.step(a)
-        out.append(a)
-    inside = ORACLES["inside"]
-    misplaced = [a for a in goal_atoms(sim) if not inside(sim.scene, *a.args)]
-    misplaced.sort(key=lambda a: (-sim.scene[a.args[0]].bottom_z(), sim.scene.index(a.args[0])))
-    for goal in misplaced:
-        before, count = sim.snapshot(), sim.in_place()
-        pair = [Atom("closeHandAround", (goal.args[0],)), Atom("openHandOver", (goal.args[1],))]
-        for a in pair:
-            sim.step(a)
-        if sim.in_place() > count:
-            out += pair
-        else:
-            sim.restore(before)
-    return out
-
-
-def optimal_curve(misplaced: int, steps: int, discount: float) -> list[float]:
-    """The discounted cumulative reward of the optimal behaviour, in closed form.
-
-    Grab, put, grab, put...: action ``2j`` puts the ``j``-th misplaced object in place, so
-    ``c_t = sum_{j=1}^{min(floor(t/2), m)} gamma^(2j-1)``.
-
-    Args:
-        misplaced: ``m``, the misplaced objects at the start (``len(optimal_actions(w)) // 2``).
-        steps: ``T`` actions.
-        discount: ``gamma``.
-
-    Returns:
-        ``T + 1`` values, ``c_0 = 0``.
-
-    Example:
-        >>> optimal_curve(2, 6, 0.5)
-        [0.0, 0.0, 0.5, 0.5, 0.625, 0.625, 0.625]
-    """
-    return [
-        float(sum(discount ** (2 * j - 1) for j in range(1, min(t // 2, misplaced) + 1)))
-        for t in range(steps + 1)
-    ]
+        return cls(grasp_failure=0.0, place_sigma=0.0, roll_out=0.0, yaw_sigma=0.0)
 
 
 class CleanupWorld:
@@ -373,7 +157,7 @@ class CleanupWorld:
 
     def snapshot(self) -> Snapshot:
         """The true world now (immutable)."""
-        return Snapshot(self.scene, self.held_object)
+        return Snapshot(scene=self.scene, held=self.held_object)
 
     def restore(self, snapshot: Snapshot) -> None:
         """Put the world back into a snapshot's state (the noise stream is not rewound).
@@ -404,7 +188,7 @@ class CleanupWorld:
             Atom("openHandAt", (self.held_object.name,))
         ]
 
-    def observe(self, grounding: str | Symbol = "oracle") -> tuple[State, dict[Atom, float]]:
+    def observe(self, grounding: Grounding = "oracle") -> tuple[State, dict[Atom, float]]:
         """The symbolic state and belief the robot perceives (see the module docstring).
 
         Args:
@@ -555,7 +339,8 @@ class CleanupWorld:
         self, h: SceneObject, tray: SceneObject, noise: Array, rolls: bool
     ) -> tuple[SceneObject, str]:
         shape = tray.shape
-        assert isinstance(shape, Tray)
+        if not isinstance(shape, Tray):
+            raise TypeError(f"_over_tray: {tray.name} is a {tray.kind}, not a tray")
         rot = tray.rotation[:2, :2]
         inner = shape.inner_half_extents()[:2]
         # the intended placement: a box laid flat along the tray's axes, at the best free spot
@@ -587,7 +372,8 @@ class CleanupWorld:
             object in the tray (``inf`` if there is none, negative if the spot overlaps one).
         """
         shape = tray.shape
-        assert isinstance(shape, Tray)
+        if not isinstance(shape, Tray):
+            raise TypeError(f"_aim: {tray.name} is a {tray.kind}, not a tray")
         ext = _half_in(obj, tray.rotation)[:2]
         room = shape.inner_half_extents()[:2] - ext - 1e-3
         if np.any(room <= 0):
@@ -648,92 +434,23 @@ def _flat_in_tray(obj: SceneObject, tray: SceneObject) -> list[SceneObject]:
     return out
 
 
-# ---------------------------------------------------------------------- observation
-def _check_grounding(grounding: str | Symbol) -> None:
-    if isinstance(grounding, str):
-        if grounding != "oracle":
-            raise ValueError(
-                f"grounding: expected 'oracle' or a learned inside Symbol, got {grounding!r}"
-            )
-        return
-    if not isinstance(grounding, Symbol) or grounding.arity != 2:
-        raise ValueError(
-            f"grounding: expected 'oracle' or a binary Symbol, got {type(grounding).__name__}"
-        )
+# Transitional (issue 11): names this module exported before the subpackage was split, kept
+# importable from here until the callers outside import them from ``torchsym.cleanup``.
+_MOVED = frozenset(
+    {
+        "COLOR_PREDICATES",
+        "cumulative_rewards",
+        "goal_atoms",
+        "optimal_actions",
+        "optimal_curve",
+        "perceive",
+    }
+)
 
 
-def _fixed_atoms(snap: Snapshot) -> set[Atom]:
-    """Type, colour, inhand and on atoms (everything but inside)."""
-    out: set[Atom] = set()
-    for o in snap.objects:
-        out.add(Atom(o.kind, (o.name,)))
-        if o.color in COLOR_PREDICATES:
-            out.add(Atom(str(o.color), (o.name,)))
-    if snap.held is not None:
-        out.add(Atom("inhand", (snap.held.name,)))
-    on = ORACLES["on"]
-    scene = snap.scene
-    for x, y in itertools.permutations(scene.names, 2):
-        if on(scene, x, y):
-            out.add(Atom("on", (x, y)))
-    return out
+def __getattr__(name: str) -> object:
+    if name in _MOVED:
+        import torchsym.cleanup
 
-
-def _inside_pairs(scene: Scene) -> list[tuple[str, str]]:
-    trays = [o.name for o in scene if isinstance(o.shape, Tray)]
-    return [(o.name, t) for o in scene if not isinstance(o.shape, Tray) for t in trays]
-
-
-def perceive(
-    snapshots: Sequence[Snapshot], grounding: str | Symbol = "oracle"
-) -> list[tuple[State, dict[Atom, float]]]:
-    """The perceived states and beliefs of many snapshots (one classifier call for all).
-
-    Args:
-        snapshots: ``N`` true worlds.
-        grounding: ``"oracle"`` or a learned ``inside`` :class:`Symbol`.
-
-    Returns:
-        ``N`` pairs ``(state, belief)``: the belief maps every atom of the state to 1 and every
-        ``inside(X,T)`` pair (X on the table, not a tray; T a tray) to its probability.
-
-    Raises:
-        ValueError: For a grounding that is neither ``"oracle"`` nor a binary symbol.
-    """
-    _check_grounding(grounding)
-    pairs = [_inside_pairs(s.scene) for s in snapshots]
-    if isinstance(grounding, str):
-        inside = ORACLES["inside"]
-        probs = [
-            [float(inside(s.scene, *p)) for p in ps] for s, ps in zip(snapshots, pairs, strict=True)
-        ]
-    else:
-        flat = [Situation(s.scene, p) for s, ps in zip(snapshots, pairs, strict=True) for p in ps]
-        p_all = grounding.probability(flat).reshape(-1).tolist() if flat else []
-        probs, i = [], 0
-        for ps in pairs:
-            probs.append([float(v) for v in p_all[i : i + len(ps)]])
-            i += len(ps)
-    out = []
-    for snap, ps, pr in zip(snapshots, pairs, probs, strict=True):
-        atoms = _fixed_atoms(snap)
-        belief: dict[Atom, float] = dict.fromkeys(atoms, 1.0)
-        for (x, t), p in zip(ps, pr, strict=True):
-            a = Atom("inside", (x, t))
-            belief[a] = p
-            if p > 0.5:
-                atoms.add(a)
-        out.append((frozenset(atoms), belief))
-    return out
-
-
-def observe(
-    snapshot: Snapshot, grounding: str | Symbol = "oracle"
-) -> tuple[State, dict[Atom, float]]:
-    """The perceived state and belief of one snapshot (see :func:`perceive`)."""
-    return perceive([snapshot], grounding)[0]
-
-
-def belief_state(belief: Mapping[Atom, float], threshold: float = 0.5) -> State:
-    """The atoms of a belief whose probability exceeds the threshold."""
-    return frozenset(a for a, p in belief.items() if p > threshold)
+        return getattr(torchsym.cleanup, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
