@@ -9,14 +9,19 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_less
 
-from kinematics.execution import BuildConfig, NoiseModel, SettleConfig, build, pose_error
+from kinematics.execution import BuildConfig, NoiseModel, build
+from kinematics.planning import PlannerConfig
 from kinematics.validate import TrajectoryValidator
 from scenegen.collision import penetrations
+from scenegen.poses import pose_error
 from scenegen.scene import Scene, SceneObject
+from scenegen.settle import SettleConfig
 from scenegen.shapes import Ball, Box
 from scenegen.stability import check_steady
 
 CFG = BuildConfig(settle=SettleConfig(method="analytic"))
+SMALL = PlannerConfig(seeds=8, trajectory_seeds=2)
+"""Half the default seeds: enough for the easy default test, twice as fast."""
 
 
 def _box(name: str, e: float, xy: tuple[float, float], bottom: float = 0.0) -> SceneObject:
@@ -39,7 +44,7 @@ def test_build_moves_a_ball_with_the_real_planner(robot):
         (_box("b1", 0.05, (0.05, 0.0)), SceneObject("s1", Ball(0.03), np.array([-0.1, 0.1, 0.03])))
     )
     target = start.replace(objects=(start["b1"], start["s1"].moved(np.array([0.15, 0.15, 0.03]))))
-    r = build(robot, start, target, noise=NoiseModel.none(), config=CFG)
+    r = build(robot, start, target, noise=NoiseModel.none(), config=CFG, planner_config=SMALL)
     assert r.success, [op.plan_reason for op in r.operations]
     assert [op.object for op in r.operations] == ["s1"]
     op = r.operations[0]

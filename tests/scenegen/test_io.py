@@ -13,8 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from scenegen.errors import SceneFormatError
 from scenegen.io import SceneWriter, dumps_scene, iter_scenes, load_scenes, save_scenes
-from scenegen.scene import Query, Scene, SceneFormatError, SceneObject, Table
+from scenegen.scene import Query, Scene, SceneObject, Table
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 
 SETTINGS = settings(
@@ -23,6 +24,8 @@ SETTINGS = settings(
     derandomize=True,  # seeded: the same examples on every run
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
+FILE_SETTINGS = settings(SETTINGS, max_examples=40)
+"""Fewer examples where each writes files: the values are covered by the dict round trip."""
 
 OBJECT_KEYS = {"name", "shape", "position", "quaternion", "color", "radius", "height"}
 OBJECT_KEYS |= {"extents", "wall"}
@@ -160,7 +163,7 @@ def test_dict_roundtrip_is_exact(s):
     assert Scene.from_dict(json.loads(dumps_scene(s))) == s
 
 
-@SETTINGS
+@FILE_SETTINGS
 @given(st.lists(scenes(), max_size=4))
 def test_file_roundtrip_is_exact(tmp_path_factory, ss):
     path = tmp_path_factory.mktemp("rt") / "scenes.jsonl"

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import gc
 import itertools
 import math
-import statistics
-import time
 
 import numpy as np
 import pytest
@@ -506,26 +503,8 @@ def _six_object_scene() -> Scene:
     )
 
 
-def test_check_is_fast_for_six_objects():
-    scene = _six_object_scene()
-    r = check_steady(scene)
+def test_six_object_scene_is_steady():
+    """A stack, a tray with a ball in it and a lying cylinder (its time: benchmarks/)."""
+    r = check_steady(_six_object_scene())
     assert r.steady, str(r)
-    for _ in range(5):  # warm-up
-        check_steady(scene)
-    medians = []
-    gc_was = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(3):  # best of three rounds, to ride out a busy machine
-            ts = []
-            for _ in range(50):
-                t0 = time.perf_counter()
-                check_steady(scene)
-                ts.append(time.perf_counter() - t0)
-            medians.append(statistics.median(ts))
-            if medians[-1] < 5e-3:
-                break
-    finally:
-        if gc_was:
-            gc.enable()
-    assert min(medians) < 5e-3, f"median check_steady time {1000 * min(medians):.2f} ms"
+    assert r.supports["c"] == ("b",) and r.supports["b"] == ("a",)
