@@ -165,6 +165,10 @@ def free_spot(
 ) -> SceneObject:
     """The object resting on the table at a random spot clear of what is placed.
 
+    Draws up to ``tries`` uniform spots of the workspace, one at a time (the random stream of
+    a sampler depends on how many it needs). The deterministic free spot nearest a point, for
+    an object that falls, is :func:`scenegen.settle.nearest_free_spot`.
+
     Raises:
         Retry: If no free spot was found.
     """
