@@ -40,9 +40,9 @@ import numpy as np
 
 import scenegen.samplers as samplers
 from scenegen.cli import _sample_lines
-from scenegen.oracles import OracleError, holds
+from scenegen.errors import OracleError, Retry
+from scenegen.oracles import holds
 from scenegen.samplers import TASKS, sample_scene, sample_scenes
-from scenegen.samplers.placement import Retry
 from scenegen.stability import check_steady
 
 PROJECT_N = 10_000

@@ -469,7 +469,7 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``torchsym`` command line; returns the exit status."""
-    from scenegen.scene import SceneFormatError
+    from scenegen.errors import SceneFormatError
     from torchsym.errors import TorchsymError
 
     a = _parser().parse_args(argv)

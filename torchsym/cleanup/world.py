@@ -432,25 +432,3 @@ def _flat_in_tray(obj: SceneObject, tray: SceneObject) -> list[SceneObject]:
             r[:, mid] = -r[:, mid]
         out.append(obj.moved(quaternion=quat_from_matrix(r)))
     return out
-
-
-# Transitional (issue 11): names this module exported before the subpackage was split, kept
-# importable from here until the callers outside import them from ``torchsym.cleanup``.
-_MOVED = frozenset(
-    {
-        "COLOR_PREDICATES",
-        "cumulative_rewards",
-        "goal_atoms",
-        "optimal_actions",
-        "optimal_curve",
-        "perceive",
-    }
-)
-
-
-def __getattr__(name: str) -> object:
-    if name in _MOVED:
-        import torchsym.cleanup
-
-        return getattr(torchsym.cleanup, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,12 +17,12 @@ Each run ``r``:
    ``rules/<grounding>-<queries>-run<r>.txt``.
 4. **Act** for ``actions`` steps with PRADA (:class:`torchsym.relational.prada.PRADA`, reward
    :class:`~torchsym.relational.prada.AtomCountReward` over the goal atoms
-   :func:`torchsym.cleanup.world.goal_atoms`) on a fresh clean-up table, the same table and noise
+   :func:`torchsym.cleanup.goals.goal_atoms`) on a fresh clean-up table, the same table and noise
    stream for every grounding of the run, planning from the belief of the grounding and
    recording the *real* (oracle) discounted cumulative reward after each action.
 
-The ``optimal`` curve is that of :func:`torchsym.cleanup.world.optimal_actions` on the run's table
-(every action succeeding as intended), :func:`torchsym.cleanup.world.optimal_curve`.
+The ``optimal`` curve is that of :func:`torchsym.cleanup.optimal.optimal_actions` on the run's table
+(every action succeeding as intended), :func:`torchsym.cleanup.optimal.optimal_curve`.
 
 Outputs in ``DIR``: ``runs.csv`` (:data:`RUN_COLUMNS`, one row per action, appended as it
 happens), ``settings.csv`` (:data:`SETTING_COLUMNS`, one row per grounding and run: how well
@@ -45,7 +45,7 @@ import numpy as np
 import torch
 
 from scenegen.samplers import sample_scene, scene_rng
-from torchsym.cleanup.world import (
+from torchsym.cleanup import (
     CleanupNoise,
     CleanupWorld,
     Snapshot,

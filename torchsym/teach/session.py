@@ -51,7 +51,8 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
-from scenegen.scene import Scene, SceneFormatError
+from scenegen.errors import SceneFormatError
+from scenegen.scene import Scene
 from torchsym.acquisition import Strategy, check_strategy
 from torchsym.active import (
     Build,
