@@ -10,7 +10,7 @@ scored on a test set (seed 1000003):
 - ``default``: one isotropic lengthscale ``sqrt(d)``, output scale 16, fixed;
 - ``learned``: ARD lengthscales and output scale learned from the same few labels, under the
   Gamma priors of :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`;
-- ``calibrated``: the fixed ARD values of :data:`torchsym.symbols.calibration.SYMBOL_HYPERPARAMETERS`
+- ``calibrated``: the fixed ARD values of the symbol's spec in :data:`torchsym.symbols.SYMBOLS`
   (learned once on 400 oracle-labelled situations of seed 777, none of which is used here).
 
 Prints mean +- std of the classification rate and the mean fit time of each.
@@ -23,9 +23,8 @@ import time
 
 import torch
 
-from torchsym.symbols.calibration import symbol_classifier
-from torchsym.symbols.data import symbol_data
-from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.models import GPSymbolClassifier
+from torchsym.symbols import symbol_classifier, symbol_data
 
 MAKERS = {
     "default": lambda sym: GPSymbolClassifier(),

@@ -40,8 +40,8 @@ import warnings
 import numpy as np
 import torch
 
-from torchsym.acquisition.entropy import GlobalEntropyReduction, LocalEntropy
-from torchsym.symbols.calibration import SYMBOL_HYPERPARAMETERS, symbol_classifier
+from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy
+from torchsym.symbols import SYMBOLS, symbol_classifier
 from torchsym.symbols.data import symbol_data
 
 LEARNERS = ("ts-local", "ts-global", "ts-global-x", "skal-us", "skal-eer")
@@ -63,7 +63,7 @@ def _peer_classifier(symbol: str, kernel: str, seed: int):
     GaussianProcessClassifier = WeightedGPC
 
     if kernel == "same":
-        hp = SYMBOL_HYPERPARAMETERS[symbol]
+        hp = SYMBOLS[symbol].hyperparameters
         k = ConstantKernel(hp.outputscale, "fixed") * RBF(np.array(hp.lengthscale), "fixed")
         gpc = GaussianProcessClassifier(k, optimizer=None, random_state=seed)
     else:
