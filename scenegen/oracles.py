@@ -37,6 +37,7 @@ __all__ = [
     "Oracle",
     "OracleRegistry",
     "close",
+    "has_main_axis",
     "holds",
     "inside",
     "on",
@@ -114,11 +115,14 @@ class Oracle:
         name: The predicate, e.g. ``"on"``.
         arity: Number of arguments (1 or 2).
         fn: ``fn(scene, *names) -> bool``.
+        domain: ``domain(scene, *names) -> bool``: whether the symbol is defined for these
+            objects (``None``: for every object, or every pair of distinct objects).
     """
 
     name: str
     arity: int
     fn: Callable[..., bool]
+    domain: Callable[..., bool] | None = None
 
     def __call__(self, scene: Scene, *names: str) -> bool:
         """Evaluate the symbol on the named objects of a scene."""
@@ -132,9 +136,12 @@ class Oracle:
         """Whether the symbol is defined for these objects (no :class:`OracleError`)."""
         if self.arity == 2 and names[0] == names[1]:
             return False
-        if self.name == "upright":
-            return scene[names[0]].tilt() is not None
-        return True
+        return True if self.domain is None else bool(self.domain(scene, *names))
+
+
+def has_main_axis(scene: Scene, x: str) -> bool:
+    """Whether X has a main axis (a cylinder, a box with a longest edge): ``upright``'s domain."""
+    return scene[x].tilt() is not None
 
 
 class OracleRegistry(dict[str, Oracle]):
@@ -150,7 +157,7 @@ class OracleRegistry(dict[str, Oracle]):
 
 ORACLES: OracleRegistry = OracleRegistry(
     {
-        "upright": Oracle("upright", 1, upright),
+        "upright": Oracle("upright", 1, upright, has_main_axis),
         "close": Oracle("close", 2, close),
         "on": Oracle("on", 2, on),
         "inside": Oracle("inside", 2, inside),

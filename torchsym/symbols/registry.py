@@ -36,6 +36,7 @@ __all__ = [
     "SYMBOLS",
     "Hyperparameters",
     "SymbolSpec",
+    "oracle_domain",
     "register_symbol",
     "symbol_classifier",
     "symbol_spec",
@@ -67,9 +68,16 @@ class Hyperparameters:
         )
 
 
-def _has_main_axis(scene: Scene, args: tuple[str, ...]) -> bool:
-    """``upright`` applies to objects with a main axis (not to balls, cubes or trays)."""
-    return scene[args[0]].tilt() is not None
+def oracle_domain(oracle: Oracle) -> Domain | None:
+    """An oracle's domain (e.g. ``upright``: objects with a main axis) as a symbol's domain."""
+    domain = oracle.domain
+    if domain is None:
+        return None
+
+    def applies(scene: Scene, args: tuple[str, ...]) -> bool:
+        return bool(domain(scene, *args))
+
+    return applies
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -191,7 +199,7 @@ SYMBOLS: dict[str, SymbolSpec] = {
         features="unary",
         hyperparameters=_CALIBRATED["upright"],
         oracle=ORACLES["upright"],
-        domain=_has_main_axis,
+        domain=oracle_domain(ORACLES["upright"]),
     ),
     "on": SymbolSpec(
         name="on",
