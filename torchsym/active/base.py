@@ -200,6 +200,10 @@ class CandidateSource(Protocol):
         """Take an answered (``label``) or skipped (``None``) offer into the source's state."""
         ...
 
-    def reference(self, generator: Generators) -> Tensor | None:
-        """Default references for ``"global"``, ``batch x K x d`` (``None``: none)."""
+    def reference(self, generator: Generators, needed: bool = True) -> Tensor | None:
+        """Default references for ``"global"``, ``batch x K x d`` (``None``: none).
+
+        ``needed`` is false for the other strategies: a source may then skip costly sampling,
+        or draw them all the same to keep its random stream independent of the strategy.
+        """
         ...

@@ -16,7 +16,7 @@ the rest of torchsym needs of a model is :class:`LatentPosterior` (``marginals``
 * :mod:`~torchsym.models.persistence`: reading saved classifiers and symbols.
 
 Shapes: inputs ``batch x N x d`` (or ``N x d``), marginals ``batch x N``, covariances
-``batch x N x K`` (``ARCHITECTURE.md``).
+``batch x N x K`` (the shape glossary of ``docs/index.md``).
 """
 
 from torchsym.models.base import (

@@ -13,23 +13,19 @@ import math
 import os
 import re
 from pathlib import Path
-from typing import Literal
 
 from scenegen.scene import Scene
 from torchsym.active.base import Build, Offer, Proposal
 from torchsym.symbols.features import Situation
+from torchsym.teach.records import Phase
 
 __all__ = [
     "VIEWS",
-    "Phase",
     "Question",
     "describe_situation",
     "object_labels",
     "render_question",
 ]
-
-Phase = Literal["initial", "query"]
-"""``"initial"`` (looking for a first positive, no learner question yet) or ``"query"``."""
 
 VIEWS: tuple[tuple[str, float, float], ...] = (("front", 25.0, -60.0), ("above", 62.0, 35.0))
 """The two viewpoints of a question's pictures: ``(name, elevation, azimuth)`` in degrees."""

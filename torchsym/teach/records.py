@@ -47,15 +47,18 @@ import os
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal, cast, get_args
 
 from torchsym.errors import TorchsymError
 
 __all__ = [
     "ANSWERS",
+    "PHASES",
     "SESSION_FORMAT",
+    "Answer",
     "AnswerRecord",
     "BuildRecord",
+    "Phase",
     "SessionError",
     "SessionFile",
     "SessionHeader",
@@ -68,10 +71,17 @@ logger = logging.getLogger(__name__)
 SESSION_FORMAT = "torchsym.TeachingSession/1"
 """The ``format`` of a session file's header."""
 
-ANSWERS = ("yes", "no", "skip")
+Answer = Literal["yes", "no", "skip"]
+"""An answer a teacher can give."""
+
+ANSWERS: tuple[Answer, ...] = get_args(Answer)
 """The answers a teacher can give."""
 
-PHASES = ("initial", "query")
+Phase = Literal["initial", "query"]
+"""``"initial"`` (looking for a first positive, no learner question yet) or ``"query"``."""
+
+PHASES: tuple[Phase, ...] = get_args(Phase)
+"""The phases of a session."""
 
 
 class SessionError(TorchsymError, ValueError):
@@ -232,12 +242,12 @@ class AnswerRecord:
     """
 
     question: int
-    phase: str
+    phase: Phase
     index: int
     situation: dict[str, Any]
     args: tuple[str, ...]
     features: tuple[float, ...]
-    answer: str
+    answer: Answer
     asked: float
     answered: float
     belief: float | None = None
@@ -290,12 +300,12 @@ class AnswerRecord:
             raise SessionError(f"{where}: field 'args' must be a list of object names")
         return cls(
             question=_typed(d, "question", int, where),
-            phase=phase,
+            phase=cast(Phase, phase),
             index=_typed(d, "index", int, where),
             situation=_typed(d, "situation", dict, where),
             args=tuple(args),
             features=tuple(float(v) for v in features),
-            answer=answer,
+            answer=cast(Answer, answer),
             asked=float(_typed(d, "asked", (int, float), where)),
             answered=float(_typed(d, "answered", (int, float), where)),
             belief=_optional_float(d, "belief", where),

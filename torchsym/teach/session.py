@@ -72,11 +72,13 @@ from torchsym.active.robot import Builder
 from torchsym.errors import InputDataError, PoolExhaustedError, TorchsymError
 from torchsym.symbols.features import Situation
 from torchsym.symbols.registry import SYMBOLS, symbol_spec
-from torchsym.teach.questions import Phase, Question, render_question
+from torchsym.teach.questions import Question, render_question
 from torchsym.teach.records import (
     ANSWERS,
+    Answer,
     AnswerRecord,
     BuildRecord,
+    Phase,
     SessionError,
     SessionFile,
     SessionHeader,
@@ -438,7 +440,7 @@ class TeachingSession:
             proposal=proposal,
         )
 
-    def _apply(self, q: Question, answer: str) -> None:
+    def _apply(self, q: Question, answer: Answer) -> None:
         """Give an answer to the learner (the record is already on disk)."""
         learner = self.learner
         if q.phase == "initial":
@@ -449,9 +451,8 @@ class TeachingSession:
                 self._initial_skip.append(q.index)
             else:  # the first yes; then what was said before it, in order
                 learner.tell(learner.show(q.offer), True)
-                if self.robot_source is None:  # the robot's table has no bank to skip from
-                    for i in self._initial_skip:
-                        learner.skip(learner.show(self._shown(i)))
+                for i in self._initial_skip:  # a bank takes them out; the robot's table stays
+                    learner.skip(learner.show(self._shown(i)))
                 for i in self._initial_no:
                     learner.tell(learner.show(self._shown(i)), False)
                 self._started = True
@@ -465,7 +466,7 @@ class TeachingSession:
         learner.tell(q.proposal, answer == "yes")
         self._rate()
 
-    def _record(self, q: Question, answer: str, answered: float) -> AnswerRecord:
+    def _record(self, q: Question, answer: Answer, answered: float) -> AnswerRecord:
         b = q.build
         build = None
         if b is not None:
