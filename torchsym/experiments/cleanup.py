@@ -3,8 +3,9 @@
 Each run ``r``:
 
 1. **Learn** ``inside(X,Y)`` for the learned groundings: one :class:`~torchsym.active.Learner`
-   over a :class:`~torchsym.active.SituationBank` per strategy (``active``: the local criterion, as in the paper; ``random``)
-   on a bank of ``pool`` situations from the ``inside`` sampler, starting from a positive
+   over a :class:`~torchsym.active.SituationBank` per strategy (``active``: the local
+   criterion, as in the paper; ``random``) on a bank of ``pool`` situations from the
+   ``inside`` sampler, starting from a positive
    example, with the oracle teacher. The learner is stopped at each number of ``queries``
    (``10,20``: the symbol after 10 queries, then after 20, of the same learner). The
    ``oracle`` grounding needs no learning.

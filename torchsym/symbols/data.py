@@ -2,9 +2,9 @@
 
 Experiment 1, the calibration of the symbols' hyperparameters and the command line all draw
 their banks and test sets through :func:`symbol_data`, so the same seed gives the same data
-everywhere. ``torchsym learn`` and the teaching sessions (:mod:`torchsym.teach.session`) set up
-their learner through :func:`learning_setup`: the same seed gives them the same bank, test set,
-references and unfitted symbol.
+everywhere. ``torchsym learn`` and the teaching sessions (:mod:`torchsym.teach.session`) set
+up their learner through :func:`torchsym.active.learning_setup`: the same seed gives them the
+same bank, test set, references and unfitted symbol.
 """
 
 from __future__ import annotations

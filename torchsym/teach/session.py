@@ -131,7 +131,7 @@ class TeachingConfig:
     """What a teaching session is built from.
 
     Attributes:
-        symbol: The symbol to teach (one of :data:`~torchsym.symbols.data.SYMBOL_FEATURES`).
+        symbol: The symbol to teach (registered in :data:`~torchsym.symbols.SYMBOLS`).
         strategy: ``"global"``, ``"local"`` or ``"random"``.
         queries: Labels (yes or no) to ask for after the initial example.
         seed: Seeds the bank, the test set, the references and the candidate draws.
