@@ -1,7 +1,8 @@
 """The tree is the architecture: imports run one way, no cycles, modules of one concept.
 
-Read from the sources with :mod:`ast` (module-level imports only: imports inside functions
-and under ``TYPE_CHECKING`` are how optional and heavy dependencies load lazily).
+Read from the sources with :mod:`ast`: every import of our packages, lazy ones inside
+functions included (a cycle hidden behind a lazy import is still a cycle), except those under
+``TYPE_CHECKING``.
 """
 
 from __future__ import annotations
@@ -29,18 +30,24 @@ def _modules() -> dict[str, Path]:
 MODULES = _modules()
 
 
-def _top_level_imports(path: Path) -> set[str]:
+def _imports(path: Path) -> set[str]:
+    """Every import of our packages in a module, lazy ones in functions included."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip = {
+        id(sub)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+        for sub in ast.walk(node)
+    }
     found: set[str] = set()
-    for node in tree.body:
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+    for node in ast.walk(tree):
+        if id(node) in skip:
             continue
-        for sub in [node] if not isinstance(node, ast.Try) else node.body:
-            if isinstance(sub, ast.Import):
-                found.update(a.name for a in sub.names)
-            elif isinstance(sub, ast.ImportFrom) and sub.module and sub.level == 0:
-                found.add(sub.module)
-                found.update(f"{sub.module}.{a.name}" for a in sub.names)
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found.update(f"{node.module}.{a.name}" for a in node.names)
     return {m for m in found if m.split(".")[0] in PACKAGES}
 
 
@@ -51,7 +58,7 @@ def _resolve(name: str) -> str | None:
 
 
 GRAPH = {
-    mod: {r for r in map(_resolve, _top_level_imports(path)) if r and r != mod}
+    mod: {r for r in map(_resolve, _imports(path)) if r and r != mod}
     for mod, path in MODULES.items()
 }
 
@@ -76,11 +83,8 @@ def test_imports_run_one_way():
 
 
 def test_no_import_cycle():
-    def package_of(mod: str) -> str:
-        return mod.rpartition(".")[0] if MODULES[mod].name != "__init__.py" else mod
-
-    # a package's __init__ importing its own modules is how it re-exports; a cycle through
-    # it is one only if a module of the package imports the package back
+    # a package's __init__ importing its own modules is how it re-exports; a module that
+    # imports an ancestor package's __init__ is skipped (that is import order, not design)
     state: dict[str, int] = {}
     stack: list[str] = []
     cycles: list[list[str]] = []
@@ -101,9 +105,7 @@ def test_no_import_cycle():
     for m in sorted(GRAPH):
         if m not in state:
             visit(m)
-    # an __init__ -> its module -> the same __init__ loop is the re-export pattern, not a cycle
-    real = [c for c in cycles if not all(x.startswith(package_of(c[0])) for x in c)]
-    assert real == []
+    assert cycles == []
 
 
 @pytest.mark.parametrize("pkg", ["scenegen", "torchsym"])
@@ -123,7 +125,10 @@ def test_every_subpackage_opens_with_a_docstring_and_exports():
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         has_all = any(
-            (isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "__all__" for t in n.targets))
+            (
+                isinstance(n, ast.Assign)
+                and any(getattr(t, "id", "") == "__all__" for t in n.targets)
+            )
             or (isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "__all__")
             for n in tree.body
         )
