@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 
 from scenegen.io import dumps_scene
-from torchsym.acquisition import check_strategy
+from torchsym.acquisition import STRATEGIES, Strategy, check_strategy
 from torchsym.active import (
     Learner,
     OracleTeacher,
@@ -75,7 +75,7 @@ def _append_scenes(
 def run_robot_experiment(
     out: str | Path,
     symbols: Sequence[str] = ("on", "close"),
-    strategies: Sequence[str] = ("random", "local", "global"),
+    strategies: Sequence[Strategy] = STRATEGIES,
     runs: int = 3,
     queries: int = 20,
     test: int = 5000,

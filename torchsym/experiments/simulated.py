@@ -22,7 +22,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from torchsym.acquisition import Strategy, check_strategy
+from torchsym.acquisition import STRATEGIES, Strategy, check_strategy
 from torchsym.active import Learner, SituationBank, classification_rate
 from torchsym.errors import InputDataError
 from torchsym.experiments.output import CURVE_COLUMNS, append_curves, output_folder, write_json
@@ -93,7 +93,7 @@ def batched_runs(
 def run_experiment(
     out: str | Path,
     symbols: Sequence[str] = ("upright", "on", "close"),
-    strategies: Sequence[str] = ("random", "local", "global"),
+    strategies: Sequence[Strategy] = STRATEGIES,
     runs: int = 1000,
     queries: int = 20,
     test: int = 5000,
