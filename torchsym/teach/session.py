@@ -645,3 +645,9 @@ class TeachingSession:
     def close(self) -> None:
         """Close the session file (every answer is already on disk)."""
         self._writer.close()
+
+    def __enter__(self) -> TeachingSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -37,14 +37,30 @@ def _fresh(setup):
     return dataclasses.replace(setup, symbol=symbol_spec(setup.symbol.name).symbol(**FAST))
 
 
+_OPEN: list[TeachingSession] = []
+
+
+@pytest.fixture(autouse=True)
+def _close_sessions():
+    """Every session a test opens is closed after it (a test may stop half-way, as a kill)."""
+    yield
+    while _OPEN:
+        _OPEN.pop().close()
+
+
+def _opened(session):
+    _OPEN.append(session)
+    return session
+
+
 def _start(setup, config, path, **kw):
     config, prev = open_session(path, config, resume=False)
-    return TeachingSession(_fresh(setup), config, path, prev, **kw)
+    return _opened(TeachingSession(_fresh(setup), config, path, prev, **kw))
 
 
 def _resume(setup, config, path):
     config, prev = open_session(path, config, resume=True)
-    return TeachingSession(_fresh(setup), config, path, prev)
+    return _opened(TeachingSession(_fresh(setup), config, path, prev))
 
 
 def _answer(session, answers):
@@ -262,8 +278,10 @@ def robot_setup():
 
 def _robot(setup, config, path, resume=False, builder=None):
     config, prev = open_session(path, config, resume=resume)
-    return TeachingSession(
-        _fresh(setup), config, path, prev, robot=object(), builder=builder or CountingBuilder()
+    return _opened(
+        TeachingSession(
+            _fresh(setup), config, path, prev, robot=object(), builder=builder or CountingBuilder()
+        )
     )
 
 
