@@ -192,10 +192,18 @@ class _Teach:
         self.proc.send_signal(signal.SIGINT)
         self.wait_for(r"stopped; \d+ answers are in")
         assert self.proc.wait(timeout=30) == 0
+        self._close()
 
     def kill(self):
         self.proc.kill()
         self.proc.wait(timeout=30)
+        self._close()
+
+    def _close(self):
+        """The reader has seen the end of stderr; close the pipe."""
+        self._reader.join(timeout=30)
+        if self.proc.stderr is not None:
+            self.proc.stderr.close()
 
 
 def _browser():
