@@ -32,6 +32,8 @@ from torchsym.teach.web import TeachingServer
 SMALL = ["--pool", "150", "--candidates", "30", "--reference", "30", "--test", "150"]
 CHROMIUM = "/usr/bin/chromium"
 SCREENSHOT = Path(__file__).resolve().parents[3] / "docs" / "images" / "teach_web.png"
+"""The page's picture in the docs: rewritten only with ``TORCHSYM_UPDATE_DOCS=1`` (a test run
+leaves the tracked tree as it was)."""
 
 
 @pytest.fixture
@@ -268,8 +270,10 @@ def test_teaching_in_the_browser_end_to_end(page, tmp_path):
             "Array.from(document.querySelectorAll('#pictures img'))"
             ".every(i => i.complete && i.naturalWidth > 0)"
         )
-        if SCREENSHOT.parent.is_dir():
-            page.screenshot(path=str(SCREENSHOT), full_page=True)
+        update = os.environ.get("TORCHSYM_UPDATE_DOCS") == "1"
+        shot = SCREENSHOT if update else tmp_path / "page.png"
+        page.screenshot(path=str(shot), full_page=True)
+        assert shot.stat().st_size > 10_000  # the page with its pictures, not a blank
         page.keyboard.press("y")
         expect(page.locator("#summary")).to_be_visible()
         expect(page.locator("#sessionfile")).to_have_text(str(s1))
