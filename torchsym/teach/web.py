@@ -20,6 +20,7 @@ planning); the page says that it is building.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import logging
@@ -29,7 +30,7 @@ import signal
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -46,12 +47,15 @@ from torchsym.teach.session import (
     prepare,
 )
 
-__all__ = ["TeachingServer", "page_html", "serve", "session_state"]
+__all__ = ["SHUTDOWN_WAIT", "TeachingServer", "page_html", "serve", "session_state"]
 
 logger = logging.getLogger(__name__)
 
 _PICTURE = re.compile(r"^/api/picture/(q\d+-\d+)/([a-z]+)$")
 _MAX_BODY = 10_000
+
+SHUTDOWN_WAIT = 10.0
+"""Seconds the server waits at exit for requests still being handled."""
 
 
 def page_html() -> bytes:
@@ -141,6 +145,14 @@ class _Handler(BaseHTTPRequestHandler):
         self._send(status, json.dumps(data).encode(), "application/json")
 
     def do_GET(self) -> None:
+        with self.server.busy():
+            self._get()
+
+    def do_POST(self) -> None:
+        with self.server.busy():
+            self._post()
+
+    def _get(self) -> None:
         path = self.path.split("?", 1)[0]
         session = self.server.session
         if path in ("/", "/index.html"):
@@ -168,7 +180,7 @@ class _Handler(BaseHTTPRequestHandler):
                 return
         self._send(HTTPStatus.OK, path.read_bytes(), "image/png", cache=True)
 
-    def do_POST(self) -> None:
+    def _post(self) -> None:
         session = self.server.session
         if self.path != "/api/answer":
             self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint: {self.path}"})
@@ -222,6 +234,8 @@ class TeachingServer(ThreadingHTTPServer):
         self.session: TeachingSession | None = None
         self.status = "preparing the session (sampling situations)..."
         self.done = threading.Event()
+        self._requests = 0  # being handled now
+        self._idle = threading.Condition()
         if ":" in host:  # an IPv6 address
             self.address_family = socket.AF_INET6
         try:
@@ -239,6 +253,30 @@ class TeachingServer(ThreadingHTTPServer):
         host, port = self.server_address[:2]
         shown = f"[{host}]" if ":" in str(host) else host
         return f"http://{shown}:{port}/"
+
+    @contextlib.contextmanager
+    def busy(self) -> Iterator[None]:
+        """Count a request as in flight while it is handled (see :meth:`wait_idle`)."""
+        with self._idle:
+            self._requests += 1
+        try:
+            yield
+        finally:
+            with self._idle:
+                self._requests -= 1
+                self._idle.notify_all()
+
+    def wait_idle(self, timeout: float) -> bool:
+        """Wait until no request is being handled (an answer being written, a picture drawn).
+
+        The handler threads are daemons, so an idle keep-alive connection never holds up the
+        exit; but one still at work when the process exits could be cut in the middle.
+
+        Returns:
+            Whether the server went idle within ``timeout`` seconds.
+        """
+        with self._idle:
+            return self._idle.wait_for(lambda: self._requests == 0, timeout)
 
     def attach(self, session: TeachingSession) -> None:
         """Serve this session from now on."""
@@ -315,6 +353,8 @@ def serve(
     finally:
         restore()
         server.shutdown()
+        if not server.wait_idle(SHUTDOWN_WAIT):
+            logger.warning("a request was still being handled after %.0f s", SHUTDOWN_WAIT)
         server.server_close()
         if session is not None:
             session.close()

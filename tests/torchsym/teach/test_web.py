@@ -316,3 +316,24 @@ def test_teaching_in_the_browser_end_to_end(page, tmp_path):
     assert [r.answer for r in recs] == ["no", "yes", "no"]
     assert recs[2].index == int(third["id"].split("-")[1])
     assert Symbol.load(pt2).classifier.fitted
+
+
+def test_the_server_waits_at_exit_for_a_request_still_being_handled():
+    server = TeachingServer("127.0.0.1", 0)
+    try:
+        started, release = threading.Event(), threading.Event()
+
+        def handling():
+            with server.busy():
+                started.set()
+                release.wait(10)
+
+        worker = threading.Thread(target=handling)
+        worker.start()
+        started.wait(10)
+        assert not server.wait_idle(0.05)  # an answer being written: not idle
+        release.set()
+        assert server.wait_idle(10)
+        worker.join(10)
+    finally:
+        server.server_close()
