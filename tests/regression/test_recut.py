@@ -1,7 +1,9 @@
 """The re-cut of torchsym into subpackages kept behaviour: today's outputs equal the pinned ones.
 
 ``data/pins.json`` was written by ``make_pins.py`` with the code as it was before the re-cut
-(the flat ``torchsym`` modules, ``ActiveLearner`` and ``RobotLearner``), for fixed seeds. Each
+(the flat ``torchsym`` modules, ``ActiveLearner`` and ``RobotLearner``, commit ee6e3bc), for
+fixed seeds; ``data/pins-nodemo.json`` and ``data/session-nodemo-*.jsonl`` the same way for
+sessions without demo mode. Each
 test reruns the same command or entry point and compares exactly (floats as printed).
 
 Experiment 1 is the one deliberate change: its ``R`` runs shared one random generator, so a
@@ -66,35 +68,46 @@ def test_robot_experiment_with_the_noisy_builder_is_pinned(in_tmp):
     assert (out / "curves.csv").read_text().splitlines() == PINS["robot curves.csv"]
 
 
-def _session(path: Path, robot: bool, resume: bool):
+PINS.update(json.loads((DATA / "pins-nodemo.json").read_text()))
+
+SESSIONS = {
+    # demo mode: the oracle finds the first positive and scores the test set
+    "bank": {"queries": 4, "seed": 2, "demo": True, "robot": False},
+    "robot": {"queries": 4, "seed": 2, "demo": True, "robot": True},
+    # without demo mode a person answers from the start (no's and a skip before the first yes)
+    "nodemo bank": {"queries": 3, "seed": 5, "demo": False, "robot": False},
+    "nodemo robot": {"queries": 3, "seed": 5, "demo": False, "robot": True},
+}
+
+
+def _session(path: Path, kind: str, resume: bool):
     from torchsym.teach import TeachingConfig, TeachingSession, open_session, prepare
 
-    config = TeachingConfig(symbol="close", queries=4, pool=150, candidates=20, reference=20,
-                            test=150, seed=2, robot=robot)  # fmt: skip
+    settings = SESSIONS[kind]
+    config = TeachingConfig(symbol="close", pool=150, candidates=20, reference=20, test=150,
+                            **settings)  # fmt: skip
     config, prev = open_session(path, config, resume=resume)
-    kw = {"robot": object(), "builder": noisy_builder} if robot else {}
+    kw = {"robot": object(), "builder": noisy_builder} if settings["robot"] else {}
     return TeachingSession(prepare(config), config, path, prev, clock=lambda: 0.0, **kw)
 
 
-@pytest.mark.parametrize("robot", [False, True], ids=["bank", "robot"])
-def test_a_pinned_session_file_replays_and_a_new_one_writes_the_same_lines(robot, in_tmp):
-    key = "session robot" if robot else "session bank"
-    pinned = PINS[key]
-    name = f"session-{'robot' if robot else 'bank'}.jsonl"
+@pytest.mark.parametrize("kind", list(SESSIONS))
+def test_a_pinned_session_file_replays_and_a_new_one_writes_the_same_lines(kind, in_tmp):
+    pinned = PINS[f"session {kind}"]
+    name = f"session-{kind.replace(' ', '-')}.jsonl"
     # the file written before the re-cut resumes: every question replays, same rates
     shutil.copy(DATA / name, in_tmp / name)
-    old = _session(in_tmp / name, robot, resume=True)
-    assert old.finished
-    assert [list(r) for r in old.rates] == pinned["rates"]
-    old.close()
+    with _session(in_tmp / name, kind, resume=True) as old:
+        assert old.finished
+        assert [list(r) for r in old.rates] == pinned["rates"]
     # a new session answered the same way writes the same answer lines
-    new = _session(in_tmp / "new.jsonl", robot, resume=False)
-    for answer in pinned["answers"]:
-        q = new.current_question()
-        assert q is not None
-        new.answer(q.id, answer)
-    new.close()
-    assert [list(r) for r in new.rates] == pinned["rates"]
+    with _session(in_tmp / "new.jsonl", kind, resume=False) as new:
+        for answer in pinned["answers"]:
+            q = new.current_question()
+            assert q is not None
+            new.answer(q.id, answer)
+        assert new.finished
+        assert [list(r) for r in new.rates] == pinned["rates"]
     got = (in_tmp / "new.jsonl").read_text().splitlines()[1:]
     assert [_timeless(line) for line in got] == [_timeless(r) for r in pinned["records"][1:]]
 
