@@ -141,12 +141,12 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from torchsym.acquisition import STRATEGIES
+    from torchsym.active.robot import ROBOT_CANDIDATES
     from torchsym.experiments import run_experiment, run_robot_experiment
-    from torchsym.symbols.registry import SYMBOLS
+    from torchsym.symbols.registry import oracle_symbols
 
     names = a.symbols or ("on,close" if a.robot else "upright,on,close")
-    oracles = sorted(n for n, spec in SYMBOLS.items() if spec.has_oracle)
-    symbols = _names(names, oracles, "--symbols")
+    symbols = _names(names, oracle_symbols(), "--symbols")
     strategies = _names(a.strategies, list(STRATEGIES), "--strategies")
     if symbols is None or strategies is None:
         return 2
@@ -172,7 +172,7 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
                 a.runs or 3,
                 a.queries,
                 a.test,
-                a.candidates or 30,
+                a.candidates or ROBOT_CANDIDATES,
                 a.seed,
                 progress=progress,
                 keep_faces=a.keep_faces,
@@ -299,11 +299,12 @@ def _learn_with_robot(
 ) -> int:
     """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
     from torchsym.active import Learner, RobotSource, classification_rate, first_positive
+    from torchsym.active.robot import ROBOT_CANDIDATES
 
     source = RobotSource(
         a.symbol,
         symbol.features,
-        candidates=min(a.candidates, 30),
+        candidates=min(a.candidates, ROBOT_CANDIDATES),
         seed=a.seed,
         keep_faces=a.keep_faces,
     )
@@ -391,12 +392,11 @@ def _cmd_teach(a: argparse.Namespace) -> int:
 
 def _cmd_state(a: argparse.Namespace) -> int:
     from scenegen.io import iter_scenes
-    from torchsym.symbols import SYMBOLS, symbolic_state
+    from torchsym.symbols import oracle_symbols, symbolic_state
 
     symbols = None
     if a.symbols:
-        oracles = sorted(n for n, spec in SYMBOLS.items() if spec.has_oracle)
-        symbols = _names(a.symbols, oracles, "--symbols", "no oracle for")
+        symbols = _names(a.symbols, oracle_symbols(), "--symbols", "no oracle for")
         if symbols is None:
             return 2
     found = False

@@ -12,6 +12,7 @@ __all__ = [
     "NotFittedError",
     "NumericalError",
     "PoolExhaustedError",
+    "ProtocolError",
     "RelationalError",
     "TorchsymError",
     "UnknownStrategyError",
@@ -58,3 +59,7 @@ class NumericalError(TorchsymError, RuntimeError):
 
     E.g. a covariance that stays indefinite with the largest jitter.
     """
+
+
+class ProtocolError(TorchsymError, RuntimeError):
+    """A call out of order: e.g. a second ``ask`` before the last proposal was answered."""

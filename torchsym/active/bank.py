@@ -116,7 +116,12 @@ class SituationBank:
         return self.offer(index)
 
     def offer(self, index: int | Tensor) -> Offer:
-        """Situation ``index`` of the bank (one index per run, ``batch``)."""
+        """Situation ``index`` of the bank (one index per run, ``batch``).
+
+        Raises:
+            InputDataError: For an index of the wrong shape, outside the bank, or of a
+                situation already asked about (or skipped).
+        """
         index = torch.as_tensor(index, dtype=torch.long, device=self.available.device)
         if index.shape != self.batch_shape:
             raise InputDataError(
@@ -127,6 +132,10 @@ class SituationBank:
             raise InputDataError(
                 f"SituationBank.offer: index {index.tolist()} outside 0..{len(self) - 1}"
             )
+        avail = self.available.reshape(-1, len(self))
+        rows = torch.arange(avail.shape[0], device=avail.device)
+        if not bool(avail[rows, index.reshape(-1)].all()):
+            raise InputDataError(f"situation {index.tolist()} of the bank was already asked about")
         situation = None
         if self.situations is not None and self.runs is None:
             situation = self.situations[int(index)]
@@ -136,19 +145,19 @@ class SituationBank:
         """The bank in a seeded random order (at most :data:`INITIAL_LIMIT` situations).
 
         Raises:
-            InputDataError: For a batch of runs (use :meth:`first_positive` with labels).
+            InputDataError: For a batch of runs (use :meth:`first_positive_index` with labels).
         """
         if self.runs is not None:
             raise InputDataError(
                 "SituationBank.initial: a batch of runs finds its first positives with "
-                "first_positive(generators, labels)"
+                "first_positive_index(generators, labels)"
             )
         g = _per_run(generator, None)[0]
         order = torch.randperm(len(self), generator=g).tolist()
         for i in order[:INITIAL_LIMIT]:
             yield self.offer(i)
 
-    def first_positive(self, generator: Generators, labels: Tensor) -> Tensor:
+    def first_positive_index(self, generator: Generators, labels: Tensor) -> Tensor:
         """Per run the first situation of its seeded random order where ``labels`` is true.
 
         The same situation :meth:`initial` and a teacher answering ``labels`` find, per run.
@@ -189,8 +198,8 @@ class SituationBank:
     def reference(self, generator: Generators, needed: bool = True) -> Tensor:
         """Default references: the first ``references`` of a seeded permutation, ``batch x K x d``.
 
-        Drawn for every strategy (``needed`` is ignored), so that a run's candidate draws are
-        the same whatever its strategy.
+        Drawn for every strategy (``needed`` is ignored), so that a run's generator is in the
+        same state after its references whatever its strategy.
         """
         k = min(self.references, len(self))
         rows = [

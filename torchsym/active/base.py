@@ -100,8 +100,8 @@ class Proposal:
     """What the learner wants to ask about next; answer with ``tell`` or ``skip``.
 
     Attributes:
-        number: 0-based number of the proposal (every :meth:`Learner.ask` and
-            :meth:`Learner.offer` counts).
+        number: 0-based number of the proposal (every ``Learner.ask`` and ``Learner.show``
+            counts).
         offer: The situation, as the source realised it.
         score: Its acquisition value, ``batch`` (NaN for a situation offered as it is; for
             ``"global"`` the expected reduction of the integrated entropy: how much the
@@ -167,8 +167,11 @@ class Query:
 class CandidateSource(Protocol):
     """Where a learner's candidates come from and what realising the chosen one means.
 
-    A source keeps its own state (what is left of a bank; the scene on the robot's table) and
-    changes it only through :meth:`commit`, so that ``ask`` can be replayed.
+    A source keeps its own state (what is left of a bank; the scene on the robot's table).
+    The learner calls :meth:`draw` and :meth:`realise` once per ``ask`` and :meth:`commit` once
+    per answer or skip; what is left and where the table stands change only in
+    :meth:`commit`, while the random streams (the robot's candidate seeds and noise) advance
+    with every ``ask``, so the same sequence of calls gives the same questions.
     """
 
     @property

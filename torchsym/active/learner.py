@@ -29,8 +29,9 @@ import torch
 from torch import Tensor
 
 from torchsym.acquisition import AcquisitionFunction, Strategy, check_strategy, make_acquisition
+from torchsym.acquisition.entropy import Method
 from torchsym.active.base import CandidateSource, Generators, Offer, Proposal, Query, Teacher
-from torchsym.errors import InputDataError, NotFittedError, TorchsymError
+from torchsym.errors import InputDataError, NotFittedError, ProtocolError, TorchsymError
 from torchsym.models import LatentPosterior
 from torchsym.models.gp_classifier import GPSymbolClassifier
 from torchsym.symbols.features import Situation
@@ -80,7 +81,8 @@ class Learner:
 
     Raises:
         UnknownStrategyError: For an unknown strategy name.
-        InputDataError: For seeds that do not match the source's runs.
+        InputDataError: For seeds that do not match the source's runs, or ``"global"``
+            without references.
     """
 
     def __init__(
@@ -91,7 +93,7 @@ class Learner:
         *,
         seed: int | Sequence[int] = 0,
         reference: Sequence[Situation] | Tensor | None = None,
-        method: str = "closed_form",
+        method: Method = "closed_form",
     ) -> None:
         if isinstance(strategy, str):
             strategy = check_strategy(strategy)
@@ -111,6 +113,8 @@ class Learner:
             self.X_ref = reference
         else:
             self.X_ref = symbol.features(list(reference))
+        if strategy == "global" and self.X_ref is None:
+            raise InputDataError("Learner: 'global' needs references and the source has none")
         self.history: list[Query] = []
         self.proposals = 0
         self._pending: Proposal | None = None
@@ -178,7 +182,7 @@ class Learner:
 
     def _check_free(self, what: str) -> None:
         if self._pending is not None:
-            raise TorchsymError(
+            raise ProtocolError(
                 f"Learner.{what}(): proposal {self._pending.number} has not been answered "
                 "(tell or skip it first)"
             )
@@ -190,6 +194,7 @@ class Learner:
         questions. Answer with :meth:`tell` or :meth:`skip` before the next ``ask``.
 
         Raises:
+            ProtocolError: If the last proposal has not been answered.
             NotFittedError: Before the first label (:meth:`show` a first example).
             PoolExhaustedError: If the source has nothing left.
         """
@@ -205,14 +210,18 @@ class Learner:
         return self._propose(self.source.realise(handle, best), score)
 
     def show(self, offer: Offer) -> Proposal:
-        """Propose a situation of the source as it is (e.g. a first example); no scores."""
+        """Propose a situation of the source as it is (e.g. a first example); no scores.
+
+        Raises:
+            ProtocolError: If the last proposal has not been answered.
+        """
         self._check_free("show")
         nan = torch.full(self.batch_shape, math.nan, dtype=offer.features.dtype)
         return self._propose(offer, nan)
 
     def _check_pending(self, proposal: Proposal) -> None:
         if proposal is not self._pending:
-            raise TorchsymError(
+            raise ProtocolError(
                 f"Learner: proposal {proposal.number} is not the one asked last "
                 f"({'none' if self._pending is None else self._pending.number})"
             )
@@ -224,10 +233,12 @@ class Learner:
             proposal: The last :meth:`ask` (or :meth:`show`) result.
             label: The teacher's answer, ``batch`` (bool).
 
+        The model is refitted before anything else changes: if the fit fails, the learner,
+        its source and the pending proposal are as they were, and the answer can be told again.
+
         Raises:
-            TorchsymError: If ``proposal`` is not the one asked last (or was answered).
-            InputDataError: For a label of the wrong shape, or a situation the source already
-                took.
+            ProtocolError: If ``proposal`` is not the one asked last (or was answered).
+            InputDataError: For a label of the wrong shape.
         """
         lab = torch.as_tensor(label).to(torch.bool)
         if lab.shape != self.batch_shape:
@@ -236,12 +247,13 @@ class Learner:
                 f"{tuple(self.batch_shape)}"
             )
         self._check_pending(proposal)
+        x = proposal.features
+        y = lab.to(dtype=x.dtype, device=x.device)
+        self.model.fit(torch.stack([*self._X, x], dim=-2), torch.stack([*self._y, y], dim=-1))
         self.source.commit(proposal.offer, lab)
         self._pending = None
-        x = proposal.features
         self._X.append(x)
-        self._y.append(lab.to(dtype=x.dtype, device=x.device))
-        self.model.fit(self.X, self.y)
+        self._y.append(y)
         rec = Query(proposal=proposal, label=lab)
         self.history.append(rec)
         logger.info("label %d: %s -> %s", len(self.history), proposal.index.tolist(), lab.tolist())
@@ -251,17 +263,24 @@ class Learner:
         """The teacher passed: nothing is learned (the source still takes the situation).
 
         Raises:
-            TorchsymError: If ``proposal`` is not the one asked last (or was answered).
+            ProtocolError: If ``proposal`` is not the one asked last (or was answered).
         """
         self._check_pending(proposal)
         self.source.commit(proposal.offer, None)
         self._pending = None
 
     def step(self, teacher: Teacher) -> Query:
-        """``ask``, ``teacher.label(proposal.situation)``, ``tell`` (one run)."""
+        """``ask``, ``teacher.label(proposal.situation)``, ``tell`` (one run).
+
+        Raises:
+            InputDataError: For a batch of runs (label them with ``tell(proposal, labels)``).
+        """
+        if self.batch_shape:
+            raise InputDataError("Learner.step: a batch of runs is labelled with tell(p, labels)")
         p = self.ask()
         if p.situation is None:
-            raise InputDataError("Learner.step: a batch of runs is labelled with tell(p, labels)")
+            self._pending = None
+            raise InputDataError("Learner.step: the source gave no situation to ask about")
         return self.tell(p, teacher.label(p.situation))
 
     def run(self, teacher: Teacher, queries: int) -> list[Query]:

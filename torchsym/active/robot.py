@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FACE_DRAWS",
+    "ROBOT_CANDIDATES",
     "START_SCENES",
     "Builder",
     "ReplayMismatchError",
@@ -56,6 +57,10 @@ logger = logging.getLogger(__name__)
 
 FACE_DRAWS = 12
 """With ``keep_faces``: draws per wanted candidate at most."""
+
+ROBOT_CANDIDATES = 30
+"""The robot's candidate re-arrangements per question in ``torchsym learn --robot``,
+``torchsym teach --robot`` and experiment 2 (each is scored, one is built)."""
 
 START_SCENES = 200
 """The default start is the first of this many sampled scenes where the symbol holds."""

@@ -26,6 +26,7 @@ from torchsym.active import (
     classification_rate,
     first_positive,
 )
+from torchsym.active.robot import ROBOT_CANDIDATES
 from torchsym.errors import InputDataError, TorchsymError, UnknownSymbolError
 from torchsym.experiments.output import CURVE_COLUMNS, append_curves, output_folder, write_json
 from torchsym.experiments.plots import plot_fig3
@@ -79,7 +80,7 @@ def run_robot_experiment(
     runs: int = 3,
     queries: int = 20,
     test: int = 5000,
-    candidates: int = 30,
+    candidates: int = ROBOT_CANDIDATES,
     seed: int = 0,
     robot: Robot | None = None,
     builder: Callable[..., Any] | None = None,

@@ -77,7 +77,7 @@ def batched_runs(
     symbol = Symbol(data.symbol, data.fmap.arity, data.fmap, model)
     bank = SituationBank(data.X_bank, runs=runs, candidates=candidates, references=references)
     learner = Learner(symbol, strategy, bank, seed=seed)
-    first = bank.first_positive(learner.generator, data.y_bank)
+    first = bank.first_positive_index(learner.generator, data.y_bank)
     learner.tell(learner.show(bank.offer(first)), data.y_bank[first])
     rates = torch.empty(queries + 1, runs, dtype=data.X_bank.dtype)
     rates[0] = classification_rate(model, data.X_test, data.y_test)
@@ -106,7 +106,9 @@ def run_experiment(
     """Run experiment 1 and write ``curves.csv``, ``fig2.png`` and ``config.json`` to ``out``.
 
     Run ``r`` of every symbol and strategy is seeded ``seed + r`` (its first example, references
-    and candidate draws); runs with the same seed see the same candidates whatever the strategy.
+    and candidate draws): runs with the same seed start from the same example and references
+    whatever the strategy, and see the same first candidates (the random strategy's scores then
+    draw from the same generator).
     Each (symbol, strategy) block of rows is appended to ``curves.csv`` and flushed as soon as
     it is done, and ``config.json`` records the configuration and the time of each block, so
     an interrupted run keeps what it finished.

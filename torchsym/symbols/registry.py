@@ -26,7 +26,7 @@ import torch
 
 from scenegen.oracles import ORACLES, Oracle
 from scenegen.scene import Scene
-from torchsym.errors import TorchsymError, UnknownSymbolError
+from torchsym.errors import InputDataError, UnknownSymbolError
 from torchsym.models.gp_classifier import GPSymbolClassifier
 from torchsym.seeds import CALIBRATION_SEED
 from torchsym.symbols.features import FeatureMap, feature_map
@@ -37,6 +37,7 @@ __all__ = [
     "Hyperparameters",
     "SymbolSpec",
     "oracle_domain",
+    "oracle_symbols",
     "register_symbol",
     "symbol_classifier",
     "symbol_spec",
@@ -92,7 +93,7 @@ class SymbolSpec:
             defaults.
         oracle: The geometric ground truth (the simulated teacher), or ``None``.
         domain: Which argument tuples the symbol applies to (``None``: every object, or every
-            ordered pair of distinct objects).
+            ordered pair of distinct objects); default: the oracle's domain, if it has one.
     """
 
     name: str
@@ -103,14 +104,16 @@ class SymbolSpec:
     domain: Domain | None = None
 
     def __post_init__(self) -> None:
+        if self.domain is None and self.oracle is not None:  # the oracle's, if it has one
+            object.__setattr__(self, "domain", oracle_domain(self.oracle))
         fmap = self.feature_map()
         if fmap.arity != self.arity:
-            raise TorchsymError(
+            raise InputDataError(
                 f"symbol {self.name!r} has arity {self.arity} but its feature map "
                 f"{self.features!r} has arity {fmap.arity}"
             )
         if self.oracle is not None and self.oracle.arity != self.arity:
-            raise TorchsymError(
+            raise InputDataError(
                 f"symbol {self.name!r} has arity {self.arity} but its oracle has arity "
                 f"{self.oracle.arity}"
             )
@@ -118,7 +121,7 @@ class SymbolSpec:
             1,
             fmap.dim,
         ):
-            raise TorchsymError(
+            raise InputDataError(
                 f"symbol {self.name!r}: {len(self.hyperparameters.lengthscale)} lengthscales "
                 f"for {fmap.dim} features"
             )
@@ -199,7 +202,6 @@ SYMBOLS: dict[str, SymbolSpec] = {
         features="unary",
         hyperparameters=_CALIBRATED["upright"],
         oracle=ORACLES["upright"],
-        domain=oracle_domain(ORACLES["upright"]),
     ),
     "on": SymbolSpec(
         name="on",
@@ -242,12 +244,17 @@ def register_symbol(spec: SymbolSpec, overwrite: bool = False) -> SymbolSpec:
     """Add a symbol to :data:`SYMBOLS` (e.g. one a person teaches, with no oracle).
 
     Raises:
-        TorchsymError: If the name is taken and ``overwrite`` is false.
+        InputDataError: If the name is taken and ``overwrite`` is false.
     """
     if spec.name in SYMBOLS and not overwrite:
-        raise TorchsymError(f"a symbol named {spec.name!r} is already registered")
+        raise InputDataError(f"a symbol named {spec.name!r} is already registered")
     SYMBOLS[spec.name] = spec
     return spec
+
+
+def oracle_symbols() -> list[str]:
+    """The registered symbols the simulated teacher knows (with an oracle), sorted."""
+    return sorted(name for name, spec in SYMBOLS.items() if spec.has_oracle)
 
 
 def symbol_classifier(name: str, **kwargs: object) -> GPSymbolClassifier:

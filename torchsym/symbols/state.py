@@ -13,7 +13,7 @@ from collections.abc import Iterable, Iterator
 from scenegen.scene import Scene
 from torchsym.errors import InputDataError
 from torchsym.symbols.features import Situation
-from torchsym.symbols.registry import SYMBOLS, symbol_spec
+from torchsym.symbols.registry import oracle_symbols, symbol_spec
 from torchsym.symbols.symbol import Symbol, ground_args
 
 __all__ = ["ground_atoms", "symbolic_state"]
@@ -67,7 +67,7 @@ def symbolic_state(
         ['close(b1,s1)', 'close(s1,b1)', 'on(s1,b1)']
     """
     if symbols is None:
-        symbols = [name for name, spec in SYMBOLS.items() if spec.has_oracle]
+        symbols = oracle_symbols()
     out: set[str] = set()
     for sym in symbols:
         args = list(ground_atoms(scene, sym))

@@ -68,7 +68,7 @@ from torchsym.active import (
     learning_setup,
     robot_references,
 )
-from torchsym.active.robot import Builder
+from torchsym.active.robot import ROBOT_CANDIDATES, Builder, ReplayMismatchError
 from torchsym.errors import InputDataError, PoolExhaustedError, TorchsymError
 from torchsym.symbols.features import Situation
 from torchsym.symbols.registry import SYMBOLS, symbol_spec
@@ -91,7 +91,6 @@ if TYPE_CHECKING:
 
 __all__ = [
     "GAIN_MEANING",
-    "ROBOT_CANDIDATES",
     "AnswerOutcome",
     "StaleQuestionError",
     "TeachingConfig",
@@ -109,10 +108,6 @@ GAIN_MEANING = {
     "random": "a random score (the baseline strategy)",
 }
 """What a question's ``gain`` is, per strategy."""
-
-ROBOT_CANDIDATES = 30
-"""At most this many re-arrangements are scored per robot question (as ``torchsym learn
---robot`` does)."""
 
 
 class StaleQuestionError(TorchsymError, ValueError):
@@ -525,11 +520,8 @@ class TeachingSession:
             self.robot_source.replay(self._recorded_build(rec, where), rec.index)
         try:
             q = self._propose()
-        except ValueError as e:  # the robot chose another re-arrangement
-            raise SessionError(
-                f"{where}: {e}; the file was made with another seed or version and cannot be "
-                "replayed"
-            ) from None
+        except ReplayMismatchError as e:  # the robot chose another re-arrangement
+            raise SessionError(f"{where}: {e}: the file cannot be replayed") from None
         if q is None:
             raise SessionError(
                 f"{where}: the session has more answers than this learner asks questions "
@@ -603,19 +595,19 @@ class TeachingSession:
             rec = self._record(q, answer, self.clock())
             self._writer.append(rec)  # durable before anything else happens
             self.records.append(rec)
-            self._apply(q, answer)
-            if answer != "skip":
-                self._save_symbol()
             self._current = None  # answered: never counted twice, whatever happens next
             try:
+                self._apply(q, answer)
+                if answer != "skip":
+                    self._save_symbol()
                 self._advance()
-            except Exception as e:  # the robot's build: the answer is safe, resume retries
-                if not self.config.robot:
-                    raise
-                logger.exception("the robot could not build the next situation")
+            except Exception as e:  # e.g. the robot's build: the answer is safe, resume retries
+                logger.exception("the session could not go on after question %d", rec.question)
+                what = "build" if self.config.robot else "choose"
                 self.finished_reason = (
-                    f"the robot could not build the next situation ({type(e).__name__}: {e}); "
-                    "every answer is saved: resume with --resume to try again"
+                    f"the learner could not take the answer or {what} the next situation "
+                    f"({type(e).__name__}: {e}); every answer is saved: resume with --resume "
+                    "to try again"
                 )
             logger.info("question %d (%s): %s", rec.question, q.text, answer)
             return AnswerOutcome(counted=True, record=rec, next=self._current)

@@ -69,7 +69,7 @@ def test_the_first_positive_of_the_bank_is_the_teachers(close_pool):
         a, _ = _learner(close_pool, "random", seed=seed)
         b, bank = _learner(close_pool, "random", seed=seed)
         by_teacher = first_positive(a, teacher)
-        index = bank.first_positive(b.generator, labels)
+        index = bank.first_positive_index(b.generator, labels)
         assert index.shape == () and int(index) == int(by_teacher.index)
         assert bool(labels[index])
 
@@ -147,7 +147,7 @@ def test_bad_input(close_pool):
     with pytest.raises(InputDataError, match="1 generator"):
         runs.draw(torch.Generator())
     with pytest.raises(InputDataError, match="no situation of the bank is labelled true"):
-        bank.first_positive(torch.Generator(), torch.zeros(20))
+        bank.first_positive_index(torch.Generator(), torch.zeros(20))
 
 
 def test_draws_references_and_batches_of_runs(close_pool):

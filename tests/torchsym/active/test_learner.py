@@ -31,7 +31,7 @@ def _single(data, strategy, seed, candidates=20, references=25):
     symbol = _symbol(data.symbol)
     bank = SituationBank(data.X_bank, candidates=candidates, references=references)
     learner = Learner(symbol, strategy, bank, seed=seed)
-    first = bank.first_positive(learner.generator, data.y_bank)
+    first = bank.first_positive_index(learner.generator, data.y_bank)
     learner.tell(learner.show(bank.offer(first)), data.y_bank[first])
     return learner
 
@@ -44,7 +44,7 @@ def test_a_batch_of_runs_makes_the_choices_of_single_learners_with_the_same_seed
     symbol = _symbol()
     bank = SituationBank(close_data.X_bank, runs=runs, candidates=20, references=25)
     batched = Learner(symbol, strategy, bank, seed=seed)
-    first = bank.first_positive(batched.generator, close_data.y_bank)
+    first = bank.first_positive_index(batched.generator, close_data.y_bank)
     batched.tell(batched.show(bank.offer(first)), close_data.y_bank[first])
     singles = [_single(close_data, strategy, seed + r) for r in range(runs)]
     assert first.tolist() == [int(s.history[0].index) for s in singles]
@@ -155,7 +155,6 @@ def test_symbol_and_strategy_errors_are_one_family():
     with pytest.raises(UnknownSymbolError) as e:
         symbol_spec("left_of")
     assert isinstance(e.value, KeyError) and "registered" in str(e.value)
-    assert isinstance(Symbol, type)
 
 
 # ------------------------------------------------------------ ported from test_learning.py
@@ -197,3 +196,52 @@ def test_active_learning_learns_upright():
     learner.run(teacher, 15)
     after = float(classification_rate(learner.model, X, y))
     assert after > 0.8 and after > before, (before, after)
+
+
+def test_a_failed_fit_leaves_the_learner_as_it_was_and_the_answer_can_be_told_again(
+    close_data, monkeypatch
+):
+    learner = _single(close_data, "local", seed=3)
+    p = learner.ask()
+    before = (learner.labels, len(learner.history), int(learner.source.available.sum()))
+    fit = type(learner.model).fit
+
+    def failing(self, X, y):
+        raise RuntimeError("the optimiser diverged")
+
+    monkeypatch.setattr(type(learner.model), "fit", failing)
+    with pytest.raises(RuntimeError, match="diverged"):
+        learner.tell(p, True)
+    assert (learner.labels, len(learner.history), int(learner.source.available.sum())) == before
+    assert learner.pending is p
+    monkeypatch.setattr(type(learner.model), "fit", fit)
+    learner.tell(p, True)
+    assert learner.labels == before[0] + 1 and learner.pending is None
+
+
+def test_a_taken_situation_cannot_be_shown_again(close_data):
+    learner = _single(close_data, "random", seed=2)
+    taken = int(learner.history[0].index)
+    with pytest.raises(InputDataError, match="already asked about"):
+        learner.show(learner.source.offer(taken))
+    assert learner.pending is None
+    learner.ask()  # the learner is not stuck
+
+
+def test_step_on_a_batch_refuses_before_asking(close_data):
+    bank = SituationBank(close_data.X_bank, runs=2, candidates=10, references=10)
+    learner = Learner(_symbol(), "local", bank, seed=0)
+    first = bank.first_positive_index(learner.generator, close_data.y_bank)
+    learner.tell(learner.show(bank.offer(first)), close_data.y_bank[first])
+    with pytest.raises(InputDataError, match="batch of runs"):
+        learner.step(OracleTeacher("close"))
+    assert learner.pending is None
+
+
+def test_global_without_references_fails_at_construction(close_data):
+    class NoReferences(SituationBank):
+        def reference(self, generator, needed=True):
+            return None
+
+    with pytest.raises(InputDataError, match="'global' needs references"):
+        Learner(_symbol(), "global", NoReferences(close_data.X_bank), seed=0)

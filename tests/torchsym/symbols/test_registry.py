@@ -134,3 +134,14 @@ def test_symbol_save_load(tmp_path):
     with pytest.raises(InputDataError, match="not a saved torchsym Symbol") as e:
         Symbol.load(tmp_path / "bad.pt")
     assert isinstance(e.value, ValueError)
+
+
+def test_a_spec_takes_its_domain_from_its_oracle():
+    from scenegen.oracles import ORACLES
+    from torchsym.symbols import SymbolSpec
+
+    spec = SymbolSpec(name="upright_again", arity=1, features="unary", oracle=ORACLES["upright"])
+    assert spec.domain is not None
+    assert (
+        SymbolSpec(name="on_again", arity=2, features="binary", oracle=ORACLES["on"]).domain is None
+    )

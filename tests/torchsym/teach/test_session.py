@@ -402,8 +402,34 @@ def test_a_failed_build_keeps_the_answers_and_resume_retries(robot_setup, tmp_pa
     path = tmp_path / "s.jsonl"
     session = _robot(setup, config, path, builder=fails_second)
     out = session.answer(session.current_question().id, "yes")
-    assert out.next is None and "could not build the next situation" in session.finished_reason
+    assert out.next is None and "build the next situation" in session.finished_reason
     session.close()
     assert [r.answer for r in read_session(path).records] == ["yes"]
     resumed = _robot(setup, config, path, resume=True)
     assert resumed.current_question().number == 2 and not resumed.finished
+
+
+def test_an_answer_the_learner_cannot_take_is_on_disk_once_and_resume_retries(
+    demo_setup, tmp_path, monkeypatch
+):
+    config, setup = demo_setup
+    path = tmp_path / "s.jsonl"
+    session = _start(setup, config, path)
+    q = session.current_question()
+    model = type(session.learner.model)
+    fit = model.fit
+
+    def failing(self, X, y):
+        raise RuntimeError("the optimiser diverged")
+
+    monkeypatch.setattr(model, "fit", failing)
+    out = session.answer(q.id, "no")
+    assert out.counted and out.next is None and session.finished
+    assert "resume with --resume" in session.finished_reason
+    # a retry of the same answer is acknowledged, not written again
+    assert not session.answer(q.id, "no").counted
+    session.close()
+    assert [r.answer for r in read_session(path).records] == ["no"]
+    monkeypatch.setattr(model, "fit", fit)
+    resumed = _resume(setup, config, path)
+    assert resumed.current_question().number == 2 and resumed.learner.labels == 2
