@@ -120,6 +120,15 @@ def _timeless(line: str) -> dict:
     return d
 
 
+def test_experiment_1_small_curves_are_pinned(in_tmp):
+    """The new behaviour (run ``r`` seeded ``seed + r``), pinned after the re-cut."""
+    main(["experiment", "--symbols", "close,upright", "--runs", "3", "--queries", "4",
+          "--test", "200", "--bank", "300", "--candidates", "20", "--references", "20",
+          "-o", "e1"])  # fmt: skip
+    want = (DATA / "experiment1-small-curves.csv").read_text()
+    assert (in_tmp / "e1" / "curves.csv").read_text() == want
+
+
 @pytest.mark.slow
 def test_experiment_1_curves_agree_with_the_old_ones_within_noise(in_tmp):
     """200 runs per curve: mean rates over queries 1-8 within 3 standard errors of the old."""
