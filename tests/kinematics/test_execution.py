@@ -20,11 +20,11 @@ from scenegen.collision import penetrations
 from scenegen.oracles import on
 from scenegen.poses import pose_error, pose_matrix
 from scenegen.samplers import sample_scenes
-from scenegen.scene import Scene, SceneObject
+from scenegen.scene import Scene
 from scenegen.settle import SettleConfig
 from scenegen.shapes import Box
 from scenegen.stability import check_steady
-from scenegen.transforms import quat_from_axis_angle, quat_to_matrix
+from tests.scenegen.blocks import assert_clean, box, pose_at, tower
 
 ANALYTIC = SettleConfig(method="analytic")
 CFG = BuildConfig(settle=ANALYTIC)
@@ -53,35 +53,6 @@ class FakePlanner:
         if obj in self.fail:
             return FakePlan(np.array(target_pose), success=False, reason="unreachable")
         return FakePlan(np.array(target_pose))
-
-
-def yaw_q(angle: float) -> np.ndarray:
-    return quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), angle)
-
-
-def box(name, extents, xy, bottom=0.0, yaw=0.0) -> SceneObject:
-    e = tuple(float(v) for v in extents)
-    return SceneObject(name, Box(e), np.array([xy[0], xy[1], bottom + 0.5 * e[2]]), yaw_q(yaw))
-
-
-def pose_at(obj: SceneObject, xy, bottom: float, yaw: float | None = None) -> np.ndarray:
-    m = pose_matrix(obj)
-    if yaw is not None:
-        m[:3, :3] = quat_to_matrix(yaw_q(yaw))
-    m[:3, 3] = [xy[0], xy[1], bottom + obj.world_half_extents()[2]]
-    return m
-
-
-def assert_clean(scene: Scene) -> None:
-    report = check_steady(scene)
-    assert report.steady, str(report.issues)
-    assert not penetrations(scene)
-
-
-def tower() -> tuple[Scene, SceneObject, SceneObject]:
-    b = box("B", (0.07, 0.07, 0.06), (0.0, 0.0))
-    a = box("A", (0.05, 0.05, 0.05), (0.0, 0.0), bottom=0.06)
-    return Scene((a, b)), a, b
 
 
 def sampled_pair(seed: int) -> tuple[Scene, Scene]:

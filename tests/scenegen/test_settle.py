@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from scenegen.collision import penetrations
 from scenegen.errors import ScenegenError, SettleError
 from scenegen.physics import mujoco_available
 from scenegen.poses import pose_matrix, with_pose
@@ -26,40 +25,14 @@ from scenegen.settle import (
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 from scenegen.stability import check_steady
 from scenegen.transforms import quat_from_axis_angle, quat_to_matrix
+from tests.scenegen.blocks import assert_clean, box, pose_at, tower
 
 ANALYTIC = SettleConfig(method="analytic")
-
-
-def yaw_q(angle: float) -> np.ndarray:
-    return quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), angle)
-
-
-def box(name, extents, xy, bottom=0.0, yaw=0.0) -> SceneObject:
-    e = tuple(float(v) for v in extents)
-    return SceneObject(name, Box(e), np.array([xy[0], xy[1], bottom + 0.5 * e[2]]), yaw_q(yaw))
-
-
-def pose_at(obj: SceneObject, xy, bottom: float) -> np.ndarray:
-    m = pose_matrix(obj)
-    m[:3, 3] = [xy[0], xy[1], bottom + obj.world_half_extents()[2]]
-    return m
 
 
 def release(scene: Scene, name: str, pose: np.ndarray, config: SettleConfig = ANALYTIC):
     """Put ``name`` at ``pose`` and settle: what a noise-free robot release does."""
     return settle_scene(scene.with_object(with_pose(scene[name], pose)), name, config)
-
-
-def assert_clean(scene: Scene) -> None:
-    report = check_steady(scene)
-    assert report.steady, str(report.issues)
-    assert not penetrations(scene)
-
-
-def tower() -> tuple[Scene, SceneObject, SceneObject]:
-    b = box("B", (0.07, 0.07, 0.06), (0.0, 0.0))
-    a = box("A", (0.05, 0.05, 0.05), (0.0, 0.0), bottom=0.06)
-    return Scene((a, b)), a, b
 
 
 # ------------------------------------------------------------------------------- config
