@@ -354,27 +354,16 @@ def execute(
         [noise.place_sigma_xy, noise.place_sigma_xy, noise.place_sigma_yaw]
     )
     planned_obj = with_pose(start, planned)
-    if grasp_failed:
-        d, a = pose_error(start, planned_obj)
-        return scene, ExecutionRecord(
-            object=obj,
-            start_pose=pose_matrix(start),
-            planned_pose=planned.copy(),
-            released_pose=None,
-            achieved_pose=pose_matrix(start),
-            grasp_failed=True,
-            control_noise=e,
-            settle=None,
-            position_error=d,
-            rotation_error=a,
+    released: np.ndarray | None = None
+    out, achieved, outcome = scene, start, None  # a failed grasp leaves the object
+    if not grasp_failed:
+        released = np.eye(4)
+        released[:3, :3] = (
+            quat_to_matrix(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), e[2])) @ planned[:3, :3]
         )
-    released = np.eye(4)
-    released[:3, :3] = (
-        quat_to_matrix(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), e[2])) @ planned[:3, :3]
-    )
-    released[:3, 3] = planned[:3, 3] + np.array([e[0], e[1], 0.0])
-    out, outcome = settle_scene(scene.with_object(with_pose(start, released)), obj, settle)
-    achieved = out[obj]
+        released[:3, 3] = planned[:3, 3] + np.array([e[0], e[1], 0.0])
+        out, outcome = settle_scene(scene.with_object(with_pose(start, released)), obj, settle)
+        achieved = out[obj]
     d, a = pose_error(achieved, planned_obj)
     record = ExecutionRecord(
         object=obj,
@@ -382,7 +371,7 @@ def execute(
         planned_pose=planned.copy(),
         released_pose=released,
         achieved_pose=pose_matrix(achieved),
-        grasp_failed=False,
+        grasp_failed=grasp_failed,
         control_noise=e,
         settle=outcome,
         position_error=d,
