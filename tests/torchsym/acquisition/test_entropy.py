@@ -14,6 +14,7 @@ import torch
 from scipy import integrate, stats
 from torch.testing import assert_close
 
+from tests.torchsym.classifiers import fitted_classifier
 from torchsym.acquisition import (
     GlobalEntropyReduction,
     LocalEntropy,
@@ -188,22 +189,13 @@ def test_float32_smoke():
     assert LocalEntropy(model)(X).dtype == torch.float32
 
 
-def _classifier(R=None, n=6, seed=0, iterations=150):
-    g = torch.Generator().manual_seed(seed)
-    shape = (n, 2) if R is None else (R, n, 2)
-    X = torch.rand(*shape, generator=g, dtype=F64) * 4 - 2
-    y = (X[..., 0] + 0.5 * X[..., 1] > 0).to(F64)
-    y[..., 0], y[..., 1] = 1.0, 0.0  # both classes present
-    return GPSymbolClassifier(iterations=iterations).fit(X, y)
-
-
 def test_shapes_with_the_classifier_unbatched_and_batched():
     X = torch.rand(12, 2, dtype=F64)
     ref = torch.rand(9, 2, dtype=F64)
-    clf = _classifier(iterations=30)
+    clf = fitted_classifier(iterations=30)
     for method in ("closed_form", "adf", "refit"):
         assert global_entropy_reduction(clf, X, ref, method=method).shape == (12,)
-    clf = _classifier(R=3, iterations=30)
+    clf = fitted_classifier(R=3, iterations=30)
     for method in ("closed_form", "adf", "refit"):
         s = global_entropy_reduction(clf, X, ref, method=method)
         assert s.shape == (3, 12)
@@ -214,7 +206,7 @@ def test_shapes_with_the_classifier_unbatched_and_batched():
 # --------------------------------------------------------------------------- refit
 def test_closed_form_best_candidate_is_near_the_top_of_refit():
     # N = 60 so that refit's top 5% are 3 candidates
-    clf = _classifier(n=6, seed=1)
+    clf = fitted_classifier(n=6, seed=1)
     g = torch.Generator().manual_seed(11)
     X = torch.rand(60, 2, generator=g, dtype=F64) * 4 - 2
     ref = torch.rand(50, 2, generator=g, dtype=F64) * 4 - 2
@@ -257,7 +249,7 @@ def test_bad_inputs_raise_input_data_errors_naming_the_argument():
         GlobalEntropyReduction(model, index_inputs(5, 10), method="refit")
     with pytest.raises(TypeError, match="marginals"):
         local_entropy(object(), X)
-    clf = _classifier(iterations=5)
+    clf = fitted_classifier(iterations=5)
     with pytest.raises(InputDataError, match=r"X has shape \(4, 3\)"):
         local_entropy(clf, torch.zeros(4, 3, dtype=F64))
     with pytest.raises(InputDataError, match="reference_X"):

@@ -9,10 +9,10 @@ import pytest
 import torch
 from torch.testing import assert_close
 
+from tests.torchsym.classifiers import fitted_classifier
 from torchsym.acquisition import global_entropy_reduction, local_entropy
 from torchsym.errors import InputDataError
 from torchsym.models import (
-    GPSymbolClassifier,
     GPyTorchPosterior,
     PosteriorCovariance,
     as_latent_posterior,
@@ -22,17 +22,8 @@ from torchsym.testing import random_indexed_gaussian
 F64 = torch.float64
 
 
-def _classifier(R=None, n=6, seed=0, iterations=150):
-    g = torch.Generator().manual_seed(seed)
-    shape = (n, 2) if R is None else (R, n, 2)
-    X = torch.rand(*shape, generator=g, dtype=F64) * 4 - 2
-    y = (X[..., 0] + 0.5 * X[..., 1] > 0).to(F64)
-    y[..., 0], y[..., 1] = 1.0, 0.0  # both classes present
-    return GPSymbolClassifier(iterations=iterations).fit(X, y)
-
-
 def test_gpytorch_adapter_equals_the_classifiers_own_posterior():
-    clf = _classifier(seed=2)
+    clf = fitted_classifier(seed=2)
     assert clf.loc is None and clf.scale is None
     g = torch.Generator().manual_seed(3)
     X = torch.rand(15, 2, generator=g, dtype=F64) * 4 - 2
@@ -56,7 +47,7 @@ def test_gpytorch_adapter_equals_the_classifiers_own_posterior():
 
 
 def test_gpytorch_adapter_on_a_batched_classifier():
-    clf = _classifier(R=2, iterations=40)
+    clf = fitted_classifier(R=2, iterations=40)
     X, ref = torch.rand(7, 2, dtype=F64), torch.rand(4, 2, dtype=F64)
     post = GPyTorchPosterior(clf.gp)
     assert post.batch_shape == (2,)
@@ -87,7 +78,7 @@ def test_gpytorch_adapter_on_an_exact_gp():
 
 
 def test_adapter_posterior_is_the_models_joint_distribution_factorised_lazily():
-    clf = _classifier(R=2, iterations=30)
+    clf = fitted_classifier(R=2, iterations=30)
     X = torch.rand(9, 2, generator=torch.Generator().manual_seed(5), dtype=F64)
     post = GPyTorchPosterior(clf.gp).posterior(X)
     assert isinstance(post.lazy_covariance_matrix, PosteriorCovariance)
@@ -101,7 +92,7 @@ def test_adapter_posterior_is_the_models_joint_distribution_factorised_lazily():
 
 
 def test_adapter_refuses_a_model_in_train_mode_with_input_data_error():
-    clf = _classifier(iterations=5)
+    clf = fitted_classifier(iterations=5)
     post = GPyTorchPosterior(clf.gp)
     clf.gp.train()
     try:
