@@ -284,13 +284,16 @@ class GPSymbolSkClassifier(SkactivemlClassifier):
 
         Raises:
             ValueError: For invalid inputs (scikit-activeml's checks), more or fewer than two
-                classes, or weights other than 0 and 1 (``InputDataError``).
+                classes, or weights other than 0 and 1, or all 0 (``InputDataError``).
         """
-        X, y, sample_weight = self._validate_data(X, y, sample_weight)
+        X, y, sample_weight = self._validate_data(
+            X, y, sample_weight, check_X_dict={"ensure_min_samples": 0, "ensure_min_features": 1}
+        )
         if len(self.classes_) != 2:
             raise InputDataError(
-                "GPSymbolSkClassifier is binary: it needs 2 classes (give classes=[neg, pos] "
-                f"or labels of both), got {len(self.classes_)} class(es) {list(self.classes_)}"
+                "Only binary classification is supported. GPSymbolSkClassifier needs 2 classes "
+                f"(classes=[neg, pos] or labels of both), got {len(self.classes_)} class(es) "
+                f"{list(self.classes_)}"
             )
         keep = y != -1  # the label encoder's code of a missing label
         if sample_weight is not None:
@@ -300,6 +303,8 @@ class GPSymbolSkClassifier(SkactivemlClassifier):
                     "sample_weight must be 0 (leave out) or 1 (keep) per sample: "
                     "GPSymbolClassifier has no weighted likelihood"
                 )
+            if len(w) and not w.any():
+                raise InputDataError("sample_weight is zero for every sample")
             keep &= w == 1.0
         self.model_: GPSymbolClassifier | None = None
         if keep.any():
