@@ -68,6 +68,33 @@ validation:
 
 nav:
   - Home: index.md
+  - Getting started: getting-started.md
+  - Concepts: concepts.md
+  - Packages:
+      - torchsym: torchsym.md
+      - torchsym.symbols: torchsym/symbols.md
+      - torchsym.models: torchsym/models.md
+      - torchsym.acquisition: torchsym/acquisition.md
+      - torchsym.active: torchsym/active.md
+      - torchsym.teach: torchsym/teach.md
+      - torchsym.relational: relational.md
+      - torchsym.cleanup: torchsym/cleanup.md
+      - torchsym.experiments: experiments.md
+      - torchsym.testing: torchsym/testing.md
+      - scenegen: scenegen.md
+      - kinematics: kinematics.md
+  - Plug-in guide:
+      - plugins/index.md
+      - BoTorch: plugins/botorch.md
+      - scikit-activeml: plugins/skactiveml.md
+  - Experiments: experiments.md
+  - Examples:
+      - examples/index.md
+      - examples/learn_a_symbol.md
+      - examples/plugin_global_criterion.md
+      - examples/robot_builds_a_scene.md
+      - examples/sample_and_check.md
+      - examples/symbolic_state.md
   - API reference:
       - reference/index.md
       - torchsym: reference/torchsym.md

@@ -13,6 +13,8 @@ blocks. When the three packages are loaded, this extension rewrites every docstr
   plain code span, since no inventory of those libraries is fetched at build time;
 * ``.. math::`` blocks become fenced ``latex`` code blocks, and a paragraph's closing ``::``
   (a reStructuredText literal block follows) becomes ``:``;
+* a reStructuredText simple table (rows between ``=====  =====`` rules) becomes a Markdown
+  table;
 * an ``Example:`` section is read as ``Examples:`` (napoleon takes both; griffe would render
   the singular as an admonition, its doctest as prose);
 * a class whose constructor comes from a library griffe does not load (a subclass of a
@@ -39,8 +41,11 @@ __all__ = ["PACKAGES", "SphinxRoles", "rewrite"]
 
 PACKAGES = ("scenegen", "kinematics", "torchsym")
 
-_ROLE = re.compile(r":(?:py:)?(?P<role>class|func|meth|mod|attr|data|exc|obj|const):`(?P<body>[^`]+)`")
+_ROLE = re.compile(
+    r":(?:py:)?(?P<role>class|func|meth|mod|attr|data|exc|obj|const):`(?P<body>[^`]+)`"
+)
 _MATH = re.compile(r"^(?P<indent>[ \t]*)\.\. math::[ \t]*$")
+_RULE = re.compile(r"^(?P<indent>[ \t]*)={2,}(?:[ ]+={2,})+[ \t]*$")
 _EXAMPLE = re.compile(r"^(?P<indent>[ \t]*)Example:[ \t]*$", re.MULTILINE)
 
 
@@ -154,7 +159,47 @@ def rewrite(text: str, context: griffe.Object, index: _Index) -> str:
     text = _ROLE.sub(role, text)
     # napoleon reads "Example:" as the examples section, griffe as an admonition
     text = _EXAMPLE.sub(r"\g<indent>Examples:", text)
-    return _math_and_literals(text)
+    return _math_and_literals(_simple_tables(text))
+
+
+def _simple_tables(text: str) -> str:
+    """Simple tables of reStructuredText (``===  ===`` rules) as Markdown tables."""
+    lines = text.split("\n")
+    out: list[str] = []
+    i = 0
+    while i < len(lines):
+        m = _RULE.match(lines[i])
+        rules = [j for j in range(i, len(lines)) if _RULE.match(lines[j])][:3]
+        if m is None or len(rules) < 3 or any(not lines[j].strip() for j in range(i, rules[2])):
+            out.append(lines[i])
+            i += 1
+            continue
+        spans = [(c.start(), c.end()) for c in re.finditer(r"=+", lines[i])]
+
+        def cells(line: str, spans: list[tuple[int, int]] = spans) -> list[str]:
+            parts = re.split(r"\s{2,}", line.strip())
+            if line[: spans[0][0] + 1].strip() and len(parts) == len(spans):
+                return parts  # a cell that runs past its rule still ends at a gap
+            bounds = [a for a, _ in spans[1:]] + [None]
+            return [line[a:b].strip() for (a, _), b in zip(spans, bounds, strict=True)]
+
+        header = [cells(lines[j]) for j in range(rules[0] + 1, rules[1])]
+        rows: list[list[str]] = []
+        for j in range(rules[1] + 1, rules[2]):
+            row = cells(lines[j])
+            if rows and not row[0]:
+                rows[-1] = [f"{a} {b}".strip() for a, b in zip(rows[-1], row, strict=True)]
+            else:
+                rows.append(row)
+        pad = m.group("indent")
+        head = [" ".join(col).strip() for col in zip(*header, strict=True)] if header else []
+        out.append("")
+        out.append(pad + "| " + " | ".join(head) + " |")
+        out.append(pad + "|" + " --- |" * len(spans))
+        out.extend(pad + "| " + " | ".join(r) + " |" for r in rows)
+        out.append("")
+        i = rules[2] + 1
+    return "\n".join(out)
 
 
 def _math_and_literals(text: str) -> str:
