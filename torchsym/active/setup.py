@@ -7,18 +7,31 @@ same seed gives the same bank and questions in both.
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from typing import Literal
 
 import torch
 from torch import Tensor
 
-from scenegen.samplers import sample_scenes
+from scenegen.samplers import sample_scene, scene_rng
+from scenegen.scene import Scene
 from torchsym.acquisition import Strategy
+from torchsym.errors import InputDataError
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols.features import Situation, situations
 from torchsym.symbols.registry import symbol_spec
 from torchsym.symbols.symbol import Symbol
 
-__all__ = ["LearningSetup", "learning_setup"]
+__all__ = ["LearningSetup", "SetupProgress", "SetupStage", "learning_setup"]
+
+SetupStage = Literal["bank", "test"]
+"""What :func:`learning_setup` is sampling: the bank or the test set."""
+
+SetupProgress = Callable[[SetupStage, int, int], None]
+"""``progress(stage, done, total)``: called once before a stage's first scene (``done = 0``)
+and after each of its scenes."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -47,6 +60,9 @@ def learning_setup(
     strategy: Strategy,
     reference: int,
     seed: int = 0,
+    *,
+    workers: int = 1,
+    progress: SetupProgress | None = None,
 ) -> LearningSetup:
     """Seed torch, sample the bank and the test set, and make the symbol and the references.
 
@@ -61,6 +77,9 @@ def learning_setup(
         strategy: ``"random"``, ``"local"`` or ``"global"`` (only ``"global"`` has references).
         reference: Reference situations for ``"global"``.
         seed: The seed.
+        workers: Processes that sample the scenes (``1``: this one); any number gives the same
+            setup.
+        progress: Told of each sampled scene (:data:`SetupProgress`), or ``None``.
 
     Returns:
         The setup.
@@ -68,14 +87,22 @@ def learning_setup(
     Raises:
         UnknownSymbolError: For a symbol that is not registered (or, with a test set, has no
             oracle).
+        InputDataError: For a negative ``pool`` or ``test``, or ``workers < 1``.
     """
     spec = symbol_spec(symbol)
+    for name, value, least in (("pool", pool, 0), ("test", test or 0, 0), ("workers", workers, 1)):
+        if value < least:
+            raise InputDataError(f"learning_setup: {name} must be at least {least}, got {value}")
     torch.manual_seed(seed)
     fmap = spec.feature_map()
-    bank = situations(sample_scenes(symbol, pool, seed=seed))
+    stages: list[tuple[SetupStage, int, int]] = [("bank", pool, seed)]
+    if test is not None:
+        stages.append(("test", test, seed + TEST_SEED_OFFSET))
+    scenes = _sample_stages(symbol, stages, workers, progress)
+    bank = situations(scenes["bank"])
     X_test = y_test = None
     if test is not None:
-        tests = situations(sample_scenes(symbol, test, seed=seed + TEST_SEED_OFFSET))
+        tests = situations(scenes["test"])
         X_test = fmap(tests)
         y_test = torch.tensor([spec.label(s.scene, s.args) for s in tests], dtype=X_test.dtype)
     ref = None
@@ -86,3 +113,40 @@ def learning_setup(
     return LearningSetup(
         symbol=spec.symbol(), pool=bank, reference=ref, X_test=X_test, y_test=y_test
     )
+
+
+def _draw(job: tuple[str, int, int]) -> Scene:
+    """Scene ``index`` of ``task`` with ``seed`` (a worker's job: module level, so it pickles)."""
+    task, seed, index = job
+    return sample_scene(task, scene_rng(seed, task, index))
+
+
+def _sample_stages(
+    task: str,
+    stages: list[tuple[SetupStage, int, int]],
+    workers: int,
+    progress: SetupProgress | None,
+) -> dict[SetupStage, list[Scene]]:
+    """The scenes of each ``(stage, n, seed)``, sampled by ``workers`` processes, in order."""
+    jobs = [[(task, seed, i) for i in range(n)] for _, n, seed in stages]
+    out: dict[SetupStage, list[Scene]] = {}
+
+    def collect(results: Callable[[list[tuple[str, int, int]]], Iterator[Scene]]) -> None:
+        for (stage, n, _), stage_jobs in zip(stages, jobs, strict=True):
+            if progress is not None:
+                progress(stage, 0, n)
+            got = out[stage] = []
+            for scene in results(stage_jobs):
+                got.append(scene)
+                if progress is not None:
+                    progress(stage, len(got), n)
+
+    if workers == 1 or sum(n for _, n, _ in stages) < 2:
+        collect(lambda js: map(_draw, js))
+        return out
+    # spawn: a fresh interpreter per worker (no fork of a process that holds torch's threads);
+    # an executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        collect(lambda js: pool.map(_draw, js, chunksize=8))
+    return out

@@ -7,7 +7,7 @@ import torch
 
 from scenegen.samplers import sample_scenes
 from torchsym.active import LearningSetup, learning_setup
-from torchsym.errors import UnknownSymbolError
+from torchsym.errors import InputDataError, UnknownSymbolError
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols import labelled, situations
 
@@ -50,3 +50,39 @@ def test_the_same_seed_gives_the_same_setup_and_seeds_torch():
 def test_an_unknown_symbol_is_refused():
     with pytest.raises(UnknownSymbolError, match="unknown symbol 'left_of'"):
         learning_setup("left_of", pool=10, test=None, strategy="local", reference=5)
+
+
+def test_workers_sample_the_same_setup_and_progress_counts_each_scene():
+    """Two sampling processes give the setup of one; progress hears 0..n per stage, in order."""
+    heard = []
+    one = learning_setup("close", pool=14, test=9, strategy="global", reference=5, seed=2)
+    two = learning_setup(
+        "close", pool=14, test=9, strategy="global", reference=5, seed=2, workers=2,
+        progress=lambda stage, done, total: heard.append((stage, done, total)),
+    )  # fmt: skip
+    assert [s.scene.to_dict() for s in two.pool] == [s.scene.to_dict() for s in one.pool]
+    assert [s.args for s in two.reference] == [s.args for s in one.reference]
+    torch.testing.assert_close(two.X_test, one.X_test, rtol=0, atol=0)
+    torch.testing.assert_close(two.y_test, one.y_test, rtol=0, atol=0)
+    assert heard == [("bank", i, 14) for i in range(15)] + [("test", i, 9) for i in range(10)]
+
+
+def test_progress_without_a_test_set_hears_only_the_bank():
+    heard = []
+    learning_setup("upright", pool=3, test=None, strategy="local", reference=1,
+                   progress=lambda *p: heard.append(p))  # fmt: skip
+    assert heard == [("bank", 0, 3), ("bank", 1, 3), ("bank", 2, 3), ("bank", 3, 3)]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"workers": 0}, "workers must be at least 1, got 0"),
+        ({"pool": -1}, "pool must be at least 0, got -1"),
+        ({"test": -2}, "test must be at least 0, got -2"),
+    ],
+)
+def test_bad_sizes_are_refused_naming_the_argument(kwargs, needle):
+    args = {"pool": 5, "test": 3, "strategy": "local", "reference": 1, **kwargs}
+    with pytest.raises(InputDataError, match=needle):
+        learning_setup("upright", **args)
