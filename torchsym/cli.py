@@ -15,14 +15,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING
 
 from scenegen.cli import OneLineParser, whole_number
 
 if TYPE_CHECKING:
-    from torch import Tensor
+    from tqdm import tqdm
 
     from torchsym.active import Query, Teacher
     from torchsym.symbols import Symbol
@@ -57,7 +58,21 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument("--candidates", type=_count, default=200, help="fresh candidates per query")
     lp.add_argument("--reference", type=_count, default=200, help="reference situations (global)")
     lp.add_argument("--test", type=_count, default=5000, help="test situations for the rate")
-    lp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
+    lp.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help="where to save the symbol (SYMBOL.pt); the queried scenes go beside it "
+        "(SYMBOL.queries.jsonl) and the rate curve (SYMBOL.png)",
+    )
+    lp.add_argument("--force", action="store_true", help="replace outputs that exist")
+    lp.add_argument(
+        "--workers",
+        type=_count,
+        default=None,
+        help="processes that sample the situations (default: every CPU, at most 8, from "
+        f"{_PARALLEL_SCENES} scenes on); any number samples the same ones",
+    )
     lp.add_argument(
         "--robot", action="store_true", help="the robot builds each query (experiment 2)"
     )
@@ -210,7 +225,15 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
     return 0
 
 
+_PARALLEL_SCENES = 1000
+"""From this many scenes to sample on, ``torchsym learn`` samples on every CPU by default (a
+sampling process takes about 2 s to start: it imports torch)."""
+
+_NAMES = "b box, s ball, c cylinder, t tray, numbered within their scene (b1, b2: its boxes)"
+
+
 def _cmd_learn(a: argparse.Namespace) -> int:
+    """``torchsym learn SYMBOL``: the simulated teacher answers; the outputs beside the symbol."""
     import time
 
     from torchsym.active import (
@@ -222,83 +245,208 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         learning_setup,
     )
 
-    out = a.output or f"{a.symbol}.pt"
     t0 = time.perf_counter()
-    print(
-        f"sampling {a.pool} {a.symbol} situations for the bank and {a.test} for the test set",
-        file=sys.stderr,
+    paths = _learn_outputs(a.output or f"{a.symbol}.pt")
+    taken = [p for p in paths if os.path.exists(p)]
+    if taken and not a.force:
+        print(f"torchsym learn: error: {taken[0]} exists (--force replaces it)", file=sys.stderr)
+        return 2
+    pool = 0 if a.robot else a.pool  # the robot builds its queries: no bank to sample
+    workers = a.workers or (_cpus() if pool + a.test >= _PARALLEL_SCENES else 1)
+    _stage(
+        f"sampling {f'{pool} {a.symbol} situations for the bank and ' if pool else ''}"
+        f"{a.test} for the test set ({f'{workers} processes' if workers > 1 else 'one process'})"
     )
-    setup = learning_setup(a.symbol, a.pool, a.test, a.strategy, a.reference, a.seed)
-    symbol, pool, ref = setup.symbol, setup.pool, setup.reference
-    X_test, y_test = setup.X_test, setup.y_test
+    with _SamplingBars() as bars:
+        setup = learning_setup(
+            a.symbol, pool, a.test, a.strategy, a.reference, a.seed, workers=workers,
+            progress=bars.update,
+        )  # fmt: skip
+    symbol, X_test, y_test = setup.symbol, setup.X_test, setup.y_test
     teacher = OracleTeacher(a.symbol)
-    if a.robot:
-        _one_thread()
-        return _learn_with_robot(a, symbol, teacher, X_test, y_test, out, t0)
-    bank = SituationBank(symbol.features(pool), pool, candidates=a.candidates)
-    learner = Learner(symbol, a.strategy, bank, seed=a.seed, reference=ref)
-    first = first_positive(learner, teacher)
-    return _query_loop(
+    rate_of = f"test rate: share of the {a.test} test situations it classifies right"
+    log = _QueryLog(
         a,
-        lambda: learner.step(teacher),
-        lambda: float(classification_rate(learner.model, X_test, y_test)),
-        f"{_atom(a.symbol, first.situation)} (initial example)",
-        lambda rec: (
-            _atom(a.symbol, rec.situation),
-            f"  belief {float(rec.proposal.belief):.2f}",
-        ),
+        paths,
         symbol,
-        out,
-        t0,
+        lambda: float(classification_rate(symbol.classifier, X_test, y_test)),  # type: ignore[arg-type]
     )
-
-
-def _query_loop(
-    a: argparse.Namespace,
-    step: Callable[[], Query],
-    rate: Callable[[], float],
-    first: str,
-    describe: Callable[[Query], tuple[str, str]],
-    symbol: Symbol,
-    out: str,
-    t0: float,
-) -> int:
-    """The query loop of ``torchsym learn``: ask, print the test rate, save after each answer.
-
-    ``describe(record)`` gives the text before the answer and the text after it.
-    """
-    import time
-
-    print(f"query  0/{a.queries}: {first}  test rate {rate():.3f}")
-    r = 0.0
-    for q in range(1, a.queries + 1):
-        rec = step()
-        r = rate()
-        head, tail = describe(rec)
-        print(
-            f"query {q:2d}/{a.queries}: {head} -> {'yes' if rec.label else 'no '}{tail}  "
-            f"test rate {r:.3f}",
-            flush=True,
-        )
-        symbol.save(out)  # after every answer: an interrupted run keeps what it learned
+    with log:
+        if a.robot:
+            _one_thread()
+            print(f"legend: {_NAMES}; each question is about the scene the robot built; {rate_of}")
+            _learn_with_robot(a, symbol, teacher, log)
+        else:
+            bank = SituationBank(symbol.features(setup.pool), setup.pool, candidates=a.candidates)
+            learner = Learner(symbol, a.strategy, bank, seed=a.seed, reference=setup.reference)
+            print(
+                f"legend: {_NAMES}; scene N: situation N of the {pool} in the bank (0-based); "
+                f"belief: the learner's P(yes) before the answer; {rate_of}"
+            )
+            _stage(
+                "fitting the classifier to a first example (the bank in a seeded order until a yes)"
+            )
+            first = first_positive(learner, teacher)
+            index = int(first.index)
+            head = f"{_atom(a.symbol, first.situation)} in scene {index} (initial example)"
+            log.record(first, head, scene=index)
+            for _ in range(a.queries):
+                rec = learner.step(teacher)
+                log.record(
+                    rec,
+                    f"{_atom(a.symbol, rec.situation)} in scene {int(rec.index)}",
+                    f"  belief {float(rec.proposal.belief):.2f}",
+                    scene=int(rec.index),
+                )
     print(
-        f"saved {out}; final test rate {r:.3f} ({time.perf_counter() - t0:.1f} s)",
+        f"saved {', '.join(paths)}; final test rate {log.rates[-1]:.3f} "
+        f"({time.perf_counter() - t0:.1f} s)",
         file=sys.stderr,
     )
     return 0
 
 
+def _learn_outputs(out: str) -> tuple[str, str, str]:
+    """The symbol, its queried scenes and its rate curve: ``on.pt``, ``on.queries.jsonl``, ...
+
+    ``-o x`` without ``.pt`` gives ``x``, ``x.queries.jsonl`` and ``x.png``.
+    """
+    stem = out[: -len(".pt")] if out.endswith(".pt") else out
+    return out, f"{stem}.queries.jsonl", f"{stem}.png"
+
+
+def _cpus() -> int:
+    """The CPUs this process may run on, at most 8."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        n = os.cpu_count() or 1
+    return max(1, min(8, n))
+
+
+def _stage(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+class _SamplingBars:
+    """A tqdm bar on stderr per stage of :func:`~torchsym.active.learning_setup`'s sampling."""
+
+    def __init__(self) -> None:
+        self._bar: tqdm | None = None
+
+    def update(self, stage: str, done: int, total: int) -> None:
+        from tqdm import tqdm
+
+        if done == 0:
+            self.close()
+            what = "the bank" if stage == "bank" else "the test set"
+            self._bar = tqdm(total=total, desc=f"sampling {what}", unit="scene", file=sys.stderr)
+        elif self._bar is not None:
+            self._bar.update(done - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> _SamplingBars:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _QueryLog:
+    """The queries of ``torchsym learn``, each written as it arrives.
+
+    A line on stdout, a JSON line in ``SYMBOL.queries.jsonl`` (the scene in scenegen's format,
+    the question under ``"asked"``), the symbol saved; the rate curve (PNG) when the run ends,
+    however it ends.
+    """
+
+    def __init__(
+        self, a: argparse.Namespace, paths: tuple[str, str, str], symbol: Symbol,
+        rate: Callable[[], float],
+    ) -> None:  # fmt: skip
+        self.a, self.paths, self.symbol, self.rate = a, paths, symbol, rate
+        self.rates: list[float] = []
+        self.labels: list[bool] = []
+        self._file: IO[str] | None = None
+
+    def __enter__(self) -> _QueryLog:
+        folder = os.path.dirname(self.paths[1])
+        if folder:
+            os.makedirs(folder, exist_ok=True)
+        self._file = open(self.paths[1], "w", encoding="utf-8")
+        return self
+
+    def record(self, rec: Query, head: str, tail: str = "", **asked: object) -> None:
+        """Print, write and save query ``len(self.rates)`` (0: the initial example)."""
+        q, label, rate = len(self.rates), bool(rec.label), self.rate()
+        self.rates.append(rate)
+        self.labels.append(label)
+        answer = f" -> {'yes' if label else 'no '}{tail}" if q else ""
+        print(f"query {q:2d}/{self.a.queries}: {head}{answer}  test rate {rate:.3f}", flush=True)
+        situation = rec.situation
+        if situation is None or self._file is None:
+            raise RuntimeError("torchsym learn: a query without a situation")
+        d = situation.scene.to_dict()
+        d["query"] = {"symbol": self.a.symbol, "args": list(situation.args)}
+        belief = float(rec.proposal.belief)
+        d["asked"] = {
+            "number": q,
+            "atom": _atom(self.a.symbol, situation),
+            "label": label,
+            "belief": None if belief != belief else round(belief, 6),  # NaN: before any fit
+            "test_rate": rate,
+            **asked,
+        }
+        self._file.write(json.dumps(d, separators=(", ", ": "), allow_nan=False) + "\n")
+        self._file.flush()
+        self.symbol.save(self.paths[0])  # after every answer: an interrupted run keeps it all
+
+    def __exit__(self, *exc: object) -> None:
+        if self._file is not None:
+            self._file.close()
+        if self.rates:
+            a = self.a
+            _plot_rates(
+                self.paths[2], f"{a.symbol}, {a.strategy}, seed {a.seed}", self.rates, self.labels
+            )
+
+
+def _plot_rates(path: str, title: str, rates: Sequence[float], labels: Sequence[bool]) -> None:
+    """The test rate after each query (query 0: the initial example), its answer marked."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    fig = Figure(figsize=(5.5, 3.4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot(range(len(rates)), rates, "-", color="0.5", zorder=1)
+    for want, marker, colour, name in (
+        (True, "o", "tab:green", "yes"),
+        (False, "s", "tab:red", "no"),
+    ):
+        q = [i for i, y in enumerate(labels) if y == want]
+        if q:
+            ax.plot(q, [rates[i] for i in q], marker, color=colour, label=f"answer {name}")
+    ax.set_title(title)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("queries (0: the initial example)")
+    ax.set_ylabel("test classification rate")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+
+
 def _learn_with_robot(
-    a: argparse.Namespace,
-    symbol: Symbol,
-    teacher: Teacher,
-    X_test: Tensor,
-    y_test: Tensor,
-    out: str,
-    t0: float,
-) -> int:
+    a: argparse.Namespace, symbol: Symbol, teacher: Teacher, log: _QueryLog
+) -> None:
     """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
-    from torchsym.active import Learner, RobotSource, classification_rate, first_positive
+    from torchsym.active import Learner, RobotSource, first_positive
     from torchsym.active.robot import ROBOT_CANDIDATES
 
     source = RobotSource(
@@ -309,29 +457,25 @@ def _learn_with_robot(
         keep_faces=a.keep_faces,
     )
     learner = Learner(symbol, a.strategy, source, seed=a.seed)
-    first_positive(learner, teacher)
-
-    def describe(rec: Query) -> tuple[str, str]:
+    _stage("fitting the classifier to a first example (the robot's start scenes until a yes)")
+    first = first_positive(learner, teacher)
+    log.record(first, f"{source.scene.query.atom()} (initial example, on the table)")  # type: ignore[union-attr]
+    for q in range(1, a.queries + 1):
+        _stage(f"query {q}: choosing and building")
+        rec = learner.step(teacher)
         b = rec.build
         if b is None:
-            return _atom(a.symbol, rec.situation), ""
-        return (
+            log.record(rec, _atom(a.symbol, rec.situation))
+            continue
+        log.record(
+            rec,
             f"{_atom(a.symbol, b.planned)} built in {b.operations} operations "
             f"({b.failed_operations} failed, {b.seconds:.1f} s), "
             f"feature error {b.feature_error:.3f}",
-            "",
+            operations=b.operations,
+            failed_operations=b.failed_operations,
+            feature_error=b.feature_error,
         )
-
-    return _query_loop(
-        a,
-        lambda: learner.step(teacher),
-        lambda: float(classification_rate(symbol.classifier, X_test, y_test)),
-        f"{source.scene.query.atom()} (initial example, on the table)",  # type: ignore[union-attr]
-        describe,
-        symbol,
-        out,
-        t0,
-    )
 
 
 def _names(

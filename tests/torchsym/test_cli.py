@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from scenegen import Ball, Box, Cylinder, Scene, SceneObject, Tray, save_scenes
+from scenegen.samplers import sample_scene, scene_rng
 from torchsym.cli import main
 from torchsym.symbols import Symbol, symbolic_state
 
@@ -54,40 +55,60 @@ def test_cli_errors_are_one_line(tmp_path, args, needle):
 
 
 # ------------------------------------------------------------------------------ learn
-def test_cli_learn_small(tmp_path):
+SMALL = ["--queries", "3", "--pool", "120", "--test", "100", "--reference", "40",
+         "--candidates", "30"]  # fmt: skip
+TINY = ["--queries", "1", "--pool", "30", "--test", "20", "--reference", "10", "--candidates", "8"]
+
+
+def _jsonl(path):
+    return [json.loads(x) for x in path.read_text().splitlines()]
+
+
+def test_cli_learn_small(tmp_path, capsys):
+    """The legend, the scene of each question, progress on stderr, and the files beside it."""
     out = tmp_path / "close.pt"
     r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "torchsym.cli",
-            "learn",
-            "close",
-            "--strategy",
-            "global",
-            "--queries",
-            "3",
-            "--pool",
-            "120",
-            "--test",
-            "100",
-            "--reference",
-            "40",
-            "--candidates",
-            "30",
-            "-o",
-            str(out),
-        ],
+        [sys.executable, "-m", "torchsym.cli", "learn", "close", *SMALL, "-o", str(out)],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert r.returncode == 0, r.stderr
-    lines = [x for x in r.stdout.splitlines() if x.startswith("query")]
-    assert len(lines) == 4 and "test rate" in lines[-1]
+    legend, *rest = r.stdout.splitlines()
+    assert legend.startswith("legend: b box, s ball, c cylinder, t tray") and "belief:" in legend
+    assert "scene N: situation N of the 120 in the bank" in legend
+    lines = [x for x in rest if x.startswith("query")]
+    assert len(lines) == 4 and "test rate" in lines[-1] and len(rest) == 4
     assert "(initial example)" in lines[0]
+    # progress from the start: the sampling bars, the first fit, the end
+    stages = ["sampling 120 close situations", "sampling the bank", "120/120"]
+    stages += ["sampling the test set", "100/100", "fitting the classifier", "saved "]
+    assert [x for x in stages if x not in r.stderr] == []
     sym = Symbol.load(out)
     assert sym.name == "close" and sym.classifier.train_X.shape == (4, 18)
+    # one JSON line per query: the very scene of the bank that was asked about, and the answer
+    rows = _jsonl(tmp_path / "close.queries.jsonl")
+    assert [row["asked"]["number"] for row in rows] == [0, 1, 2, 3]
+    for line, row in zip(lines, rows, strict=True):
+        asked, n = row["asked"], row["asked"]["scene"]
+        assert (
+            f"{asked['atom']} in scene {n}" in line
+            and f"test rate {asked['test_rate']:.3f}" in line
+        )
+        assert ("-> yes" in line) == asked["label"] or asked["number"] == 0
+        bank_scene = sample_scene("close", scene_rng(0, "close", n)).to_dict()
+        assert {k: v for k, v in row.items() if k != "asked"} == bank_scene
+        assert asked["atom"] == f"close({','.join(row['query']['args'])})"
+    assert rows[0]["asked"]["label"] is True and rows[0]["asked"]["belief"] is None
+    assert all(0.0 <= row["asked"]["belief"] <= 1.0 for row in rows[1:])
+    # ... that `torchsym state` reads: the oracle agrees with each answer
+    assert main(["state", str(tmp_path / "close.queries.jsonl"), "--json"]) == 0
+    states = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [row["asked"]["atom"] in st for row, st in zip(rows, states, strict=True)] == [
+        row["asked"]["label"] for row in rows
+    ]
+    png = (tmp_path / "close.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 5000
     bad = subprocess.run(
         [sys.executable, "-m", "torchsym.cli", "learn", "left_of"],
         capture_output=True,
@@ -95,6 +116,45 @@ def test_cli_learn_small(tmp_path):
         timeout=120,
     )
     assert bad.returncode == 2 and "invalid choice" in bad.stderr.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize("existing", ["x.pt", "x.queries.jsonl", "x.png"])
+def test_cli_learn_never_replaces_an_output_without_force(tmp_path, capsys, existing):
+    (tmp_path / existing).write_text("keep me\n")
+    code = main(["learn", "close", *TINY, "-o", str(tmp_path / "x.pt")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.strip().splitlines() == [
+        f"torchsym learn: error: {tmp_path / existing} exists (--force replaces it)"
+    ]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [existing]
+    assert (tmp_path / existing).read_text() == "keep me\n"
+
+
+def test_cli_learn_force_replaces_and_an_interrupted_run_keeps_its_queries(
+    tmp_path, capsys, monkeypatch
+):
+    """``--force`` writes afresh; Ctrl-C after the first question leaves its lines and picture."""
+    from torchsym.active import Learner
+
+    out = tmp_path / "close"  # without .pt: close, close.queries.jsonl, close.png
+    (tmp_path / "close.queries.jsonl").write_text("old\n")
+    step = Learner.step
+    calls = []
+
+    def interrupted(self, teacher):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return step(self, teacher)
+
+    monkeypatch.setattr(Learner, "step", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        main(["learn", "close", *TINY[:1], "3", *TINY[2:], "-o", str(out), "--force"])
+    rows = _jsonl(tmp_path / "close.queries.jsonl")
+    assert [row["asked"]["number"] for row in rows] == [0, 1]
+    assert Symbol.load(out).classifier.train_X.shape == (2, 18)
+    assert (tmp_path / "close.png").read_bytes().startswith(b"\x89PNG")
+    assert len([x for x in capsys.readouterr().out.splitlines() if x.startswith("query")]) == 2
 
 
 def test_cli_learn_with_the_robot_uses_the_robot_source(tmp_path, capsys, monkeypatch):
@@ -115,10 +175,17 @@ def test_cli_learn_with_the_robot_uses_the_robot_source(tmp_path, capsys, monkey
     code = main(["learn", "close", "--robot", "--strategy", "local", "--queries", "2",
                  "--pool", "30", "--test", "50", "--candidates", "8", "-o", str(out)])  # fmt: skip
     assert code == 0
-    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("query")]
+    captured = capsys.readouterr()
+    legend, *lines = captured.out.splitlines()
+    assert "the scene the robot built" in legend and "b box, s ball" in legend
     assert len(lines) == 3 and "(initial example, on the table)" in lines[0]
     assert all("built in 3 operations (1 failed" in x for x in lines[1:])
+    assert "sampling 50 for the test set" in captured.err and "query 2: choosing" in captured.err
     assert Symbol.load(out).classifier.train_X.shape == (3, 18)
+    rows = _jsonl(tmp_path / "close.queries.jsonl")
+    assert [row["asked"].get("operations") for row in rows] == [None, 3, 3]
+    assert all(row["asked"]["failed_operations"] == 1 for row in rows[1:])
+    assert (tmp_path / "close.png").exists()
 
 
 # ------------------------------------------------------------------------------ experiment
