@@ -72,15 +72,15 @@ nav:
   - Concepts: concepts.md
   - Packages:
       - torchsym: torchsym.md
-      - torchsym.symbols: torchsym/symbols.md
-      - torchsym.models: torchsym/models.md
-      - torchsym.acquisition: torchsym/acquisition.md
-      - torchsym.active: torchsym/active.md
-      - torchsym.teach: torchsym/teach.md
+      - torchsym.symbols: guide/symbols.md
+      - torchsym.models: guide/models.md
+      - torchsym.acquisition: guide/acquisition.md
+      - torchsym.active: guide/active.md
+      - torchsym.teach: guide/teach.md
       - torchsym.relational: relational.md
-      - torchsym.cleanup: torchsym/cleanup.md
+      - torchsym.cleanup: guide/cleanup.md
       - torchsym.experiments: experiments.md
-      - torchsym.testing: torchsym/testing.md
+      - torchsym.testing: guide/testing.md
       - scenegen: scenegen.md
       - kinematics: kinematics.md
   - Plug-in guide:

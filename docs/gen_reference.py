@@ -36,10 +36,14 @@ def public_modules() -> list[str]:
     for top in PACKAGES:
         pkg = importlib.import_module(top)
         names.append(top)
-        for info in pkgutil.walk_packages(pkg.__path__, f"{top}."):
+        for info in pkgutil.walk_packages(pkg.__path__, f"{top}.", onerror=_raise):
             if not any(p.startswith("_") for p in info.name.split(".")):
                 names.append(info.name)
     return sorted(names, key=lambda n: n.split("."))
+
+
+def _raise(name: str) -> None:
+    raise ImportError(f"cannot import {name}")
 
 
 def _page_of(module: str) -> str:
@@ -166,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     stale = sorted(n for n in set(want) | set(have) if want.get(n) != have.get(n))
     if args.check:
         if stale:
-            print(f"stale reference pages: {', '.join(stale)}; run python docs/gen_reference.py")
+            stale_list = ", ".join(stale)
+            sys.stdout.write(f"stale: {stale_list}; run python docs/gen_reference.py\n")
         return 1 if stale else 0
     REFERENCE.mkdir(exist_ok=True)
     for name in stale:
@@ -174,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
             (REFERENCE / name).write_text(want[name])
         else:
             (REFERENCE / name).unlink()
-    print(f"{len(want)} pages, {len(stale)} written or removed")
+    sys.stdout.write(f"{len(want)} pages, {len(stale)} written or removed\n")
     return 0
 
 
