@@ -15,6 +15,7 @@ __all__ = [
     "ProtocolError",
     "RelationalError",
     "TorchsymError",
+    "UnknownLinkError",
     "UnknownStrategyError",
     "UnknownSymbolError",
 ]
@@ -37,6 +38,10 @@ class UnknownStrategyError(TorchsymError, ValueError):
 
 class InputDataError(TorchsymError, ValueError):
     """Inputs of the wrong shape, dtype or values (the message names the argument)."""
+
+
+class UnknownLinkError(InputDataError):
+    """A model whose link (``Phi(f)`` or ``sigmoid(f)``) cannot be told, or a link name unknown."""
 
 
 class NotFittedError(TorchsymError, RuntimeError):

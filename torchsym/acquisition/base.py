@@ -5,7 +5,7 @@
 ``batch x N x d`` candidates in, ``batch x N`` scores out (higher: more worth asking about),
 where ``batch`` is the model's batch shape broadcast with that of the inputs. The model is any
 :class:`~torchsym.models.base.LatentPosterior` (or a GPyTorch model, wrapped by
-:func:`~torchsym.models.gpytorch.as_latent_posterior`); inputs are checked in one place,
+:func:`~torchsym.models.adapt.as_latent_posterior`); inputs are checked in one place,
 :func:`check_inputs`, whose messages name the argument and print the actual and the expected
 shape.
 """
@@ -13,14 +13,16 @@ shape.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any
 
 import torch
 from gpytorch.models import GP
 from torch import Tensor
 
 from torchsym.errors import InputDataError
+from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import LatentPosterior, model_dim
-from torchsym.models.gpytorch import as_latent_posterior
+from torchsym.models.link import Link
 
 __all__ = ["AcquisitionFunction", "check_inputs"]
 
@@ -43,7 +45,8 @@ def check_inputs(X: Tensor, name: str, d: int | None, what: str = "pool") -> Ten
             or width, NaN / inf entries, or an empty set (a ``ValueError``).
     """
     if not isinstance(X, Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor, got {type(X).__name__}")
+        hint = f" (torch.as_tensor({name}))" if hasattr(X, "__array__") else ""
+        raise TypeError(f"{name} must be a torch.Tensor{hint}, got {type(X).__name__}")
     if X.dim() < 2:
         raise InputDataError(
             f"{name} must have shape (batch x N x d) or (N x d), got {tuple(X.shape)}"
@@ -74,13 +77,21 @@ class AcquisitionFunction(torch.nn.Module, ABC):
     Args:
         model: A :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`, any object with
             ``marginals`` and ``cross_covariance``
-            (:class:`~torchsym.models.base.LatentPosterior`), or a GPyTorch model (wrapped in
-            :class:`~torchsym.models.gpytorch.GPyTorchPosterior`).
+            (:class:`~torchsym.models.base.LatentPosterior`), a GPyTorch or BoTorch model, or a
+            fitted scikit-learn ``GaussianProcessClassifier``: whatever
+            :func:`~torchsym.models.adapt.as_latent_posterior` accepts. ``self.model`` is the
+            probit latent posterior it returns.
+        link: ``"probit"`` or ``"logistic"`` where the model does not tell (``None``: read it
+            from the model; see :mod:`torchsym.models.link`).
+
+    Raises:
+        UnknownLinkError: If the link cannot be told or contradicts the model (a
+            ``ValueError``).
     """
 
-    def __init__(self, model: LatentPosterior | GP) -> None:
+    def __init__(self, model: LatentPosterior | GP | Any, *, link: Link | None = None) -> None:
         super().__init__()
-        self.model = as_latent_posterior(model)
+        self.model = as_latent_posterior(model, link)
 
     @abstractmethod
     def forward(self, X: Tensor) -> Tensor:

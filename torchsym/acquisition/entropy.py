@@ -102,7 +102,8 @@ from torchsym.acquisition.bvn import (
     hermite_functions,
 )
 from torchsym.errors import InputDataError
-from torchsym.models.base import LatentPosterior, cross_covariance_fn
+from torchsym.models.base import LatentPosterior, cross_covariance_fn, model_batch_shape
+from torchsym.models.link import Link
 
 __all__ = [
     "GlobalEntropyReduction",
@@ -235,6 +236,15 @@ def probit_mutual_information(
     return ((c.entropy + r.entropy) - ent).clamp_(min=0)
 
 
+def _flattens(X: Tensor, model: LatentPosterior) -> bool:
+    """Whether batched inputs of a model that says it is unbatched are scored as one flat set.
+
+    Only a model that reveals ``batch_shape == ()`` is flattened: one that does not say may be
+    batched (e.g. :class:`~torchsym.testing.MinimalPosterior` around a batched classifier).
+    """
+    return X.dim() > 2 and hasattr(model, "batch_shape") and len(model_batch_shape(model)) == 0
+
+
 def _adf_reduction(
     mean_c: Tensor, var_c: Tensor, mean_r: Tensor, var_r: Tensor, cov: Tensor
 ) -> Tensor:
@@ -272,8 +282,15 @@ class LocalEntropy(AcquisitionFunction):
     """
 
     def forward(self, X: Tensor) -> Tensor:
-        """Entropy of ``y`` at each candidate, ``batch x N``, in ``[0, log 2]``."""
+        """Entropy of ``y`` at each candidate, ``batch x N``, in ``[0, log 2]``.
+
+        Args:
+            X: Candidates, ``batch x N x d`` (or ``N x d``); a batch of inputs broadcasts with
+                the model's (``b x 1 x d`` for an unbatched model gives ``b x 1``).
+        """
         X = self._check_X(X)
+        if _flattens(X, self.model):  # t-batches of one model: one set of inputs
+            return self(X.reshape(-1, X.shape[-1])).reshape(X.shape[:-1])
         mean, var = self.model.marginals(X)  # batch x N
         return _entropy_of_h(mean / torch.sqrt(1 + var))
 
@@ -293,8 +310,10 @@ class GlobalEntropyReduction(AcquisitionFunction):
             mean mutual information, ``>= 0``), ``"adf"`` (one EP-site update per label) or
             ``"refit"`` (brute-force refits, slow).
         chunk_size: Candidates per chunk (bounds memory; results do not depend on it).
-            Default: about ``2**16 / (batch * K)`` for the closed form and ADF, all
+            Default: about ``2**17 / (batch * K)`` for the closed form and ADF, all
             candidates in one batched fit for ``"refit"``.
+        link: ``"probit"`` or ``"logistic"`` where the model does not tell (see
+            :class:`~torchsym.acquisition.base.AcquisitionFunction`).
 
     Raises:
         InputDataError: For an unknown method, a model ``"refit"`` cannot refit, or an invalid
@@ -303,12 +322,14 @@ class GlobalEntropyReduction(AcquisitionFunction):
 
     def __init__(
         self,
-        model: LatentPosterior | GP,
+        model: LatentPosterior | GP | Any,
         reference_X: Tensor,
         method: Method = "closed_form",
         chunk_size: int | None = None,
+        *,
+        link: Link | None = None,
     ) -> None:
-        super().__init__(model)
+        super().__init__(model, link=link)
         if method not in ("closed_form", "adf", "refit"):
             raise InputDataError(f"method must be 'closed_form', 'adf' or 'refit', got {method!r}")
         if chunk_size is not None and chunk_size < 1:
@@ -337,11 +358,16 @@ class GlobalEntropyReduction(AcquisitionFunction):
         """Expected entropy reduction per candidate, ``batch x N`` (nats).
 
         Args:
-            X: Candidates, ``batch x N x d`` (or ``N x d``).
+            X: Candidates, ``batch x N x d`` (or ``N x d``); a batch of inputs broadcasts with
+                the model's (``b x 1 x d`` for an unbatched model and ``K x d`` references
+                gives ``b x 1``).
         """
         X = self._check_X(X)
         if self.method == "refit":
             return self._refit(X)
+        if self.reference_X.dim() == 2 and _flattens(X, self.model):
+            # t-batches of one model against one reference set: score them as one pool
+            return self(X.reshape(-1, X.shape[-1])).reshape(X.shape[:-1])
         model, X_ref = self.model, self.reference_X
         mean_r, var_r = model.marginals(X_ref)  # batch x K
         mean_r, var_r = mean_r.unsqueeze(-2), var_r.unsqueeze(-2)  # batch x 1 x K
@@ -415,18 +441,21 @@ class GlobalEntropyReduction(AcquisitionFunction):
 
 
 # --------------------------------------------------------------------------- functional
-def local_entropy(model: LatentPosterior | GP, X: Tensor) -> Tensor:
+def local_entropy(
+    model: LatentPosterior | GP | Any, X: Tensor, *, link: Link | None = None
+) -> Tensor:
     """Functional form of :class:`LocalEntropy`: ``H(y | x, D)``.
 
     Args:
-        model: Our classifier, any :class:`~torchsym.models.base.LatentPosterior`, or a
-            GPyTorch model in eval mode.
+        model: Our classifier, any :class:`~torchsym.models.base.LatentPosterior`, a GPyTorch
+            model in eval mode, a BoTorch model or a scikit-learn GP classifier.
         X: Candidates, ``batch x N x d`` (or ``N x d``).
+        link: ``"probit"`` or ``"logistic"`` where the model does not tell.
 
     Returns:
         Entropies in nats, ``batch x N``.
     """
-    return LocalEntropy(model)(X)
+    return LocalEntropy(model, link=link)(X)
 
 
 def global_entropy_reduction(
@@ -435,18 +464,21 @@ def global_entropy_reduction(
     X_ref: Tensor,
     method: Method = "closed_form",
     chunk_size: int | None = None,
+    *,
+    link: Link | None = None,
 ) -> Tensor:
     """Functional form of :class:`GlobalEntropyReduction`, ``batch x N``.
 
     Args:
-        model: Our classifier, any :class:`~torchsym.models.base.LatentPosterior`, or a
-            GPyTorch model in eval mode.
+        model: Our classifier, any :class:`~torchsym.models.base.LatentPosterior`, a GPyTorch
+            model in eval mode, a BoTorch model or a scikit-learn GP classifier.
         X: Candidates, ``batch x N x d`` (or ``N x d``).
         X_ref: References, ``batch x K x d`` (or ``K x d``); checked as ``reference_X``.
         method: ``"closed_form"``, ``"adf"`` or ``"refit"``.
         chunk_size: Candidates per chunk (default: automatic).
+        link: ``"probit"`` or ``"logistic"`` where the model does not tell.
 
     Returns:
         Expected entropy reductions in nats, ``batch x N``.
     """
-    return GlobalEntropyReduction(model, X_ref, method, chunk_size)(X)
+    return GlobalEntropyReduction(model, X_ref, method, chunk_size, link=link)(X)

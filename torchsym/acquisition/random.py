@@ -17,8 +17,8 @@ from torch import Tensor
 
 from torchsym.acquisition.base import AcquisitionFunction, check_inputs
 from torchsym.errors import InputDataError
+from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import LatentPosterior, model_batch_shape
-from torchsym.models.gpytorch import as_latent_posterior
 
 __all__ = ["RandomScore", "random_score"]
 

@@ -11,14 +11,22 @@ the rest of torchsym needs of a model is :class:`LatentPosterior` (``marginals``
   ``Cov f = k + W^T (S - I) W`` (the maths is in that module's docstring).
 * :mod:`~torchsym.models.posterior`: the joint posterior as a GPyTorch ``MultivariateNormal``
   over a covariance operator factorised only on demand, with escalating jitter.
+* :mod:`~torchsym.models.link`: the link ``Phi(f)`` or ``sigmoid(f)``; a logistic model is scored
+  through the probit approximation (:class:`ProbitScaledPosterior`).
 * :mod:`~torchsym.models.gpytorch`: :class:`GPyTorchPosterior`, any GPyTorch model in eval mode,
-  and :func:`as_latent_posterior`.
+  read through lazy covariances.
+* :mod:`~torchsym.models.botorch`: :class:`BoTorchPosterior`, a BoTorch ``Model`` as it is.
+* :mod:`~torchsym.models.sklearn`: :class:`SklearnGPCPosterior`, scikit-learn's
+  ``GaussianProcessClassifier`` (Laplace, logistic).
+* :mod:`~torchsym.models.adapt`: :func:`as_latent_posterior`, the one door from any of these to
+  the probit posterior the criteria score.
 * :mod:`~torchsym.models.persistence`: reading saved classifiers and symbols.
 
 Shapes: inputs ``batch x N x d`` (or ``N x d``), marginals ``batch x N``, covariances
 ``batch x N x K`` (the shape glossary of ``docs/index.md``).
 """
 
+from torchsym.models.adapt import as_latent_posterior, model_link
 from torchsym.models.base import (
     LatentPosterior,
     check_features,
@@ -27,8 +35,15 @@ from torchsym.models.base import (
     model_batch_shape,
     model_dim,
 )
+from torchsym.models.botorch import BoTorchPosterior
 from torchsym.models.gp_classifier import GPSymbolClassifier
-from torchsym.models.gpytorch import GPyTorchPosterior, as_latent_posterior
+from torchsym.models.gpytorch import GPyTorchPosterior
+from torchsym.models.link import (
+    LINKS,
+    LOGISTIC_PROBIT_SCALE,
+    Link,
+    ProbitScaledPosterior,
+)
 from torchsym.models.persistence import load_state
 from torchsym.models.posterior import (
     PosteriorCovariance,
@@ -36,12 +51,19 @@ from torchsym.models.posterior import (
     posterior_mvn,
     safe_cholesky,
 )
+from torchsym.models.sklearn import SklearnGPCPosterior
 
 __all__ = [
+    "LINKS",
+    "LOGISTIC_PROBIT_SCALE",
+    "BoTorchPosterior",
     "GPSymbolClassifier",
     "GPyTorchPosterior",
     "LatentPosterior",
+    "Link",
     "PosteriorCovariance",
+    "ProbitScaledPosterior",
+    "SklearnGPCPosterior",
     "as_latent_posterior",
     "check_features",
     "check_labels",
@@ -50,6 +72,7 @@ __all__ = [
     "load_state",
     "model_batch_shape",
     "model_dim",
+    "model_link",
     "posterior_mvn",
     "safe_cholesky",
 ]

@@ -53,6 +53,7 @@ from torch import Tensor
 
 from torchsym.errors import InputDataError, NotFittedError
 from torchsym.models.base import check_features, check_labels
+from torchsym.models.link import Link
 from torchsym.models.persistence import load_state
 from torchsym.models.posterior import joint_posterior
 
@@ -61,6 +62,8 @@ __all__ = ["GPSymbolClassifier"]
 
 class _VariationalGP(gpytorch.models.ApproximateGP):
     """The GPyTorch model behind :class:`GPSymbolClassifier` (training only)."""
+
+    link: Link = "probit"
 
     def __init__(
         self,
@@ -112,6 +115,8 @@ class _VariationalGP(gpytorch.models.ApproximateGP):
 class GPSymbolClassifier(torch.nn.Module):
     """A probit variational GP classifier for one symbol (or ``R`` of them, batched).
 
+    Its labels follow ``P(y = 1 | f) = Phi(f)`` (``link = "probit"``).
+
     Args:
         lengthscale: RBF lengthscale, a number or one per feature dimension (standardised
             units); the initial value when hyperparameters are learned. Default
@@ -140,6 +145,8 @@ class GPSymbolClassifier(torch.nn.Module):
 
     chunk_size: int = 512
     """Inputs per chunk in :meth:`marginals` (bounds memory; results do not depend on it)."""
+
+    link: Link = "probit"
 
     def __init__(
         self,
@@ -441,11 +448,15 @@ class GPSymbolClassifier(torch.nn.Module):
         """Checked, standardised inputs: ``N x d`` (shared by the batch) or ``batch x N x d``."""
         check_features(X, name, self.dim)
         batch = self.batch_shape
-        if X.dim() > 2 and X.shape[:-2] != batch:
-            raise InputDataError(
-                f"{name} has batch shape {tuple(X.shape[:-2])} but the classifier has "
-                f"{tuple(batch)}; give {name} as N x d or {(*batch, 'N', 'd')}"
-            )
+        if X.dim() > 2:
+            try:
+                torch.broadcast_shapes(X.shape[:-2], batch)
+            except RuntimeError:
+                raise InputDataError(
+                    f"{name} has batch shape {tuple(X.shape[:-2])}, which does not broadcast "
+                    f"with the classifier's {tuple(batch)}; give {name} as N x d, "
+                    f"{(*batch, 'N', 'd')} or a batch that broadcasts with it"
+                ) from None
         return self._standardize(X.to(self.train_X))
 
     def marginals(self, X: Tensor) -> tuple[Tensor, Tensor]:

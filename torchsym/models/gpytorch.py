@@ -6,24 +6,65 @@ GPyTorch's dialect is ``model(X)`` in eval mode: a
 variance, the cross covariance of two sets of inputs the off-diagonal block of the joint
 distribution at both, and ``posterior(X)`` the same distribution with its covariance held as a
 :class:`~torchsym.models.posterior.PosteriorCovariance` (factorised with escalating jitter,
-only when sampled). :func:`as_latent_posterior` is what the acquisition functions call on
-whatever model they are given.
+only when sampled). Only what is asked for is computed: the variances are the diagonal of the
+lazy covariance, the cross-covariance the ``N x K`` block of the lazy joint covariance
+(:func:`lazy_cross_block`), never the dense ``(N + K) x (N + K)`` matrix or its Cholesky.
+
+The link (``Phi(f)`` or ``sigmoid(f)``) lives in a GPyTorch model's likelihood, which the model
+does not hold: :class:`GPyTorchPosterior` reads it from a ``likelihood`` attribute where the model
+has one (:func:`~torchsym.models.link.likelihood_link`) or a ``link`` attribute of the model,
+else takes it from ``link=``. An
+``ExactGP`` is a regression model (a Gaussian likelihood, no link): its latent ``f`` is scored as
+a classifier's only with an explicit ``link=``. :func:`~torchsym.models.adapt.as_latent_posterior`
+is the one door the acquisition functions call.
 """
 
 from __future__ import annotations
 
-from typing import Any, cast
+from collections.abc import Callable
 
-import gpytorch
 import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-from torchsym.errors import InputDataError
-from torchsym.models.base import LatentPosterior
+from torchsym.errors import InputDataError, UnknownLinkError
+from torchsym.models.link import Link, check_link, likelihood_link
 from torchsym.models.posterior import posterior_mvn
 
-__all__ = ["GPyTorchPosterior", "as_latent_posterior"]
+__all__ = ["GPyTorchPosterior", "lazy_cross_block"]
+
+
+def lazy_cross_block(
+    joint: Callable[[Tensor], MultivariateNormal],
+    X1: Tensor,
+    X2: Tensor,
+    model_batch: torch.Size,
+) -> Tensor:
+    """``Cov[f(X1), f(X2)]`` as the off-diagonal block of the lazy joint posterior at both.
+
+    When ``X2`` is unbatched and so is the model, a batch of ``X1`` (``b x q x d``, BoTorch's
+    t-batches) is flattened into one set of ``b q`` inputs first, so that the reference side is
+    evaluated once rather than ``b`` times.
+
+    Args:
+        joint: ``X -> MultivariateNormal`` over ``f(X)`` (the model's posterior).
+        X1: ``batch x N x d`` (or ``N x d``).
+        X2: ``batch x K x d`` (or ``K x d``).
+        model_batch: The model's batch shape.
+
+    Returns:
+        ``batch x N x K``.
+    """
+    if X2.dim() == 2 and X1.dim() > 2 and len(model_batch) == 0:
+        flat = lazy_cross_block(joint, X1.reshape(-1, X1.shape[-1]), X2, model_batch)
+        return flat.reshape(*X1.shape[:-1], X2.shape[-2])
+    batch = torch.broadcast_shapes(X1.shape[:-2], X2.shape[:-2], model_batch)
+    n = X1.shape[-2]
+    X1 = X1.expand(*batch, *X1.shape[-2:])
+    X2 = X2.to(X1).expand(*batch, *X2.shape[-2:])
+    with torch.no_grad():
+        out = joint(torch.cat([X1, X2], dim=-2))  # batch x (N + K), lazy
+        return out.lazy_covariance_matrix[..., :n, n:].to_dense()
 
 
 class GPyTorchPosterior(torch.nn.Module):
@@ -41,6 +82,13 @@ class GPyTorchPosterior(torch.nn.Module):
     Args:
         model: A GPyTorch ``ApproximateGP`` or ``ExactGP`` (anything whose call returns a
             :class:`~gpytorch.distributions.MultivariateNormal` over the latent ``f``).
+        link: The link of its labels, where ``model.likelihood`` does not tell it. The
+            attribute ``link`` is ``None`` when neither does; the acquisition functions refuse
+            such a model (:class:`~torchsym.errors.UnknownLinkError`).
+
+    Raises:
+        UnknownLinkError: For a ``link`` not in :data:`~torchsym.models.link.LINKS`, or one that
+            contradicts the model's likelihood (a ``ValueError``).
 
     Example:
         >>> import torch
@@ -52,9 +100,18 @@ class GPyTorchPosterior(torch.nn.Module):
         torch.Size([3, 4])
     """
 
-    def __init__(self, model: torch.nn.Module) -> None:
+    def __init__(self, model: torch.nn.Module, link: Link | None = None) -> None:
         super().__init__()
         self.model = model
+        found = getattr(model, "link", None) or likelihood_link(getattr(model, "likelihood", None))
+        if link is not None:
+            check_link(link)
+            if found is not None and found != link:
+                raise UnknownLinkError(
+                    f"link={link!r} contradicts the model's likelihood "
+                    f"({type(model.likelihood).__name__}: {found!r})"
+                )
+        self.link: Link | None = link or found
 
     @property
     def dim(self) -> int | None:
@@ -114,12 +171,7 @@ class GPyTorchPosterior(torch.nn.Module):
         Raises:
             InputDataError: If the model is in train mode (a ``ValueError``).
         """
-        batch = torch.broadcast_shapes(X1.shape[:-2], X2.shape[:-2])
-        n = X1.shape[-2]
-        X1 = X1.expand(*batch, *X1.shape[-2:])
-        X2 = X2.to(X1).expand(*batch, *X2.shape[-2:])
-        joint = self._posterior(torch.cat([X1, X2], dim=-2))  # batch x (N + K)
-        return joint.lazy_covariance_matrix[..., :n, n:].to_dense()
+        return lazy_cross_block(self._posterior, X1, X2, self.batch_shape)
 
     def posterior(self, X: Tensor) -> MultivariateNormal:
         """The model's joint posterior at ``X``, its covariance factorised only when needed.
@@ -143,30 +195,3 @@ class GPyTorchPosterior(torch.nn.Module):
         with torch.no_grad():
             cov = out.lazy_covariance_matrix.to_dense()
         return posterior_mvn(out.mean, cov, out.variance)
-
-
-def as_latent_posterior(model: Any) -> LatentPosterior:
-    """``model`` itself if it has ``marginals`` and ``cross_covariance``, else wrapped.
-
-    The acquisition functions need only those two methods, so an object that lacks the
-    protocol's ``posterior`` is accepted as it is.
-
-    Args:
-        model: A :class:`~torchsym.models.gp_classifier.GPSymbolClassifier`, any
-            :class:`~torchsym.models.base.LatentPosterior`, or a GPyTorch model (wrapped in
-            :class:`GPyTorchPosterior`).
-
-    Returns:
-        The model as a latent posterior.
-
-    Raises:
-        TypeError: For anything else.
-    """
-    if hasattr(model, "marginals") and hasattr(model, "cross_covariance"):
-        return cast(LatentPosterior, model)
-    if isinstance(model, gpytorch.models.GP):
-        return GPyTorchPosterior(model)
-    raise TypeError(
-        "model must provide marginals(X) and cross_covariance(X1, X2) or be a GPyTorch model, "
-        f"got {type(model).__name__}"
-    )

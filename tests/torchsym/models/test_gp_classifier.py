@@ -665,7 +665,7 @@ def test_kernel_equals_the_rbf_formula_and_batch_mismatch_is_an_error():
     ls = torch.tensor([0.5, 2.0], dtype=torch.float64)
     want = 3.0 * torch.exp(-0.5 * (((A[:, None] - B[None]) / ls) ** 2).sum(-1))
     assert_close(clf.kernel(A, B), want.expand(2, -1, -1), atol=1e-12, rtol=0)
-    with pytest.raises(ValueError, match="X has batch shape \\(5,\\) but the classifier has"):
+    with pytest.raises(ValueError, match="X has batch shape \\(5,\\), which does not broadcast"):
         clf.predict_proba(_test_points(n=4).expand(5, -1, -1))
 
 

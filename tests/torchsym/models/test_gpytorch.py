@@ -11,7 +11,7 @@ from torch.testing import assert_close
 
 from tests.torchsym.classifiers import fitted_classifier
 from torchsym.acquisition import global_entropy_reduction, local_entropy
-from torchsym.errors import InputDataError
+from torchsym.errors import InputDataError, UnknownLinkError
 from torchsym.models import (
     GPyTorchPosterior,
     PosteriorCovariance,
@@ -69,7 +69,9 @@ def test_gpytorch_adapter_on_an_exact_gp():
     x = torch.linspace(-1, 1, 8, dtype=F64)[:, None]
     gp = ExactGP(x, torch.sin(3 * x[:, 0])).double().eval()
     X, ref = torch.rand(6, 1, dtype=F64), torch.rand(5, 1, dtype=F64)
-    s = global_entropy_reduction(gp, X, ref)
+    with pytest.raises(UnknownLinkError, match="ExactGP, a regression model"):
+        global_entropy_reduction(gp, X, ref)
+    s = global_entropy_reduction(gp, X, ref, link="probit")
     assert s.shape == (6,) and (s >= 0).all()
     post = GPyTorchPosterior(gp)
     with torch.no_grad():

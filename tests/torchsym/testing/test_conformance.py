@@ -80,7 +80,7 @@ class TestGPyTorchPosteriorOnAPlainApproximateGP(LatentPosteriorTestCase):
     batch_shapes = ((), (2,), (2, 3))
 
     def make_model(self, batch_shape, dtype, device):
-        return GPyTorchPosterior(plain_gp(batch_shape, dtype, device))
+        return GPyTorchPosterior(plain_gp(batch_shape, dtype, device), link="probit")
 
 
 class TestIndexedGaussian(LatentPosteriorTestCase):
