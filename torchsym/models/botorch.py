@@ -23,7 +23,7 @@ import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-from torchsym.errors import InputDataError
+from torchsym.errors import InputDataError, UnknownLinkError
 from torchsym.models.gpytorch import lazy_cross_block
 from torchsym.models.link import Link, check_link, likelihood_link
 from torchsym.models.posterior import posterior_mvn
@@ -51,8 +51,8 @@ class BoTorchPosterior(torch.nn.Module):
             :func:`~torchsym.models.adapt.as_latent_posterior` refuses such a model).
 
     Raises:
-        InputDataError: For a multi-output model, or a ``link`` that contradicts the
-            likelihood (a ``ValueError``).
+        InputDataError: For a multi-output model (a ``ValueError``).
+        UnknownLinkError: For a ``link`` that contradicts the likelihood.
     """
 
     def __init__(self, model: Any, link: Link | None = None) -> None:
@@ -68,7 +68,7 @@ class BoTorchPosterior(torch.nn.Module):
         if link is not None:
             check_link(link)
             if found is not None and found != link:
-                raise InputDataError(
+                raise UnknownLinkError(
                     f"link={link!r} contradicts the model's likelihood, which is {found!r}"
                 )
         self.link: Link | None = link or found

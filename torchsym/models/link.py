@@ -16,8 +16,11 @@ Gauss-Hermite quadrature of the logistic integrals):
 * ``|sigmoid(x) - Phi(lambda x)| <= 0.0177`` for every ``x``;
 * the predictive probability ``E[sigmoid(f)]``, ``f ~ N(m, v)``, is off by at most ``0.0177``
   (the same bound: the error is largest for small ``v``);
-* the predictive entropy (local criterion) by at most ``0.02`` nats, and the mutual information
-  of two labels (global criterion) by at most ``0.01`` nats on the test's grid.
+* the predictive entropy (local criterion) by at most ``0.06`` nats, at confident predictions
+  (``|m|`` about 3.5, small ``v``: ``0.971`` against ``0.986``), and by at most ``0.013`` nats
+  where the entropy exceeds ``0.5`` nats (the candidates the criterion ranks first);
+* the mutual information of two labels (global criterion) by at most ``0.01`` nats on the
+  test's cases (correlations up to 0.99, variances up to 16).
 
 A model whose link cannot be told is refused (:class:`~torchsym.errors.UnknownLinkError`)
 rather than silently scored as probit; :func:`likelihood_link` reads the link of a GPyTorch
