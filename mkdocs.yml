@@ -79,7 +79,6 @@ nav:
       - torchsym.teach: guide/teach.md
       - torchsym.relational: relational.md
       - torchsym.cleanup: guide/cleanup.md
-      - torchsym.experiments: experiments.md
       - torchsym.testing: guide/testing.md
       - scenegen: scenegen.md
       - kinematics: kinematics.md
@@ -94,6 +93,7 @@ nav:
       - examples/plugin_global_criterion.md
       - examples/robot_builds_a_scene.md
       - examples/sample_and_check.md
+      - examples/skactiveml_loop.md
       - examples/symbolic_state.md
   - API reference:
       - reference/index.md
