@@ -3,9 +3,13 @@
     python examples/plugin_global_criterion.py [OUT_DIR]
 
 Any GPyTorch model in eval mode works: ``global_entropy_reduction`` wraps it
-(``torchsym.models.GPyTorchPosterior``) to read the joint posterior of candidates and references
-from ``model(X)``. To check a model of your own against the contract torchsym relies on,
-subclass ``torchsym.testing.LatentPosteriorTestCase`` in your tests.
+(``torchsym.models.GPyTorchPosterior``) to read the posterior of candidates and references from
+``model(X)``, through lazy covariances. The link of its labels lives in the likelihood, which a
+GPyTorch model does not hold: say it (``link="probit"`` for a ``BernoulliLikelihood``,
+``"logistic"`` for a sigmoid one), or keep the likelihood on the model (``model.likelihood``).
+The same scores come from scikit-learn's ``GaussianProcessClassifier`` (logistic, Laplace). To
+check a model of your own against the contract torchsym relies on, subclass
+``torchsym.testing.LatentPosteriorTestCase`` in your tests.
 """
 
 import sys
@@ -50,10 +54,19 @@ model.eval()
 pool = torch.rand(500, 2, dtype=torch.float64) * 4 - 2  # N candidates
 ref = torch.rand(300, 2, dtype=torch.float64) * 4 - 2  # K references
 with torch.no_grad():
-    g = global_entropy_reduction(model, pool, ref)  # N scores, closed form
-    h = local_entropy(model, pool)
+    g = global_entropy_reduction(model, pool, ref, link="probit")  # N scores, closed form
+    h = local_entropy(model, pool, link="probit")
 best = int(g.argmax())
 print(f"best candidate {pool[best].tolist()}: global {g[best]:.4f}, local {h[best]:.4f}")
+try:  # the same question to scikit-learn's GP classifier (the sklearn extra)
+    from sklearn.gaussian_process import GaussianProcessClassifier
+except ImportError:
+    print("scikit-learn not installed: pip install 'torchsym[sklearn]' for its GP classifier")
+else:
+    gpc = GaussianProcessClassifier(random_state=0).fit(X.numpy(), y.numpy())
+    g_sk = global_entropy_reduction(gpc, pool, ref)  # logistic: the probit approximation
+    top = int(g_sk.argmax())
+    print(f"scikit-learn's GaussianProcessClassifier picks {pool[top].tolist()}")
 # the same posterior, jointly at all N candidates: factorised only to draw the samples
 draws = GPyTorchPosterior(model).posterior(pool).sample(torch.Size([3]))  # 3 x N
 print(f"3 draws of f at the {len(pool)} candidates: shape {tuple(draws.shape)}")
