@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -46,7 +47,10 @@ def test_learn_prints_the_pinned_queries(args, in_tmp, capsys):
     main(["learn", *args, "--queries", "4", "--pool", "200", "--candidates", "30",
           "--reference", "30", "--test", "200", "-o", f"{args[0]}.pt"])  # fmt: skip
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("query")]
-    assert lines == PINS["learn " + " ".join(args)]
+    # the pins predate the scene index that each question now names ("in scene 44"): the
+    # atoms, their order and the rates are what is pinned
+    assert [re.sub(r" in scene \d+", "", ln) for ln in lines] == PINS["learn " + " ".join(args)]
+    assert all(re.search(r" in scene \d+", ln) for ln in lines)
 
 
 def test_cleanup_writes_the_pinned_rewards_and_runs(in_tmp):
