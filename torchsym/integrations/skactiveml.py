@@ -35,15 +35,24 @@ sample is no candidate: the labelled ones when ``candidates`` is ``None``) or
 
 Which classifiers (``clf``): a :class:`GPSymbolSkClassifier`, or scikit-activeml's
 ``SklearnClassifier(GaussianProcessClassifier(...))`` (binary; its fitted estimator
-``estimator_`` is read through :func:`torchsym.models.as_latent_posterior`, the logistic link
+``estimator_`` is read through :func:`~torchsym.models.adapt.as_latent_posterior`, the logistic link
 by the probit approximation of :mod:`torchsym.models.link`). Where nothing can be fitted yet
 (no labels; for scikit-learn's classifier also a single labelled class, which it cannot fit and
 which ``SklearnClassifier`` answers with the label counts and a warning), the scores are those
 of the GP prior of the classifier's kernel. Any other classifier is refused.
 
-Batches (``batch_size > 1``): the top ``batch_size`` utilities of one scoring, through
-scikit-activeml's ``simple_batch`` (as its uncertainty sampling does); row ``i`` of the
-utilities is row ``i - 1`` with the ``i - 1``-th pick set to NaN.
+Batches (``batch_size > 1``), with ``batch_selection="pending"`` (the default), are chosen
+greedily with pending points: pick ``i`` maximises the criterion given that the labels of picks
+``0 .. i - 1`` are still to come (:mod:`torchsym.acquisition.pending`: ``mean_r I(y_c; y_r |
+y_S)`` for the global criterion, ``H(y_c | y_S)`` for the local one, averaged over the pending
+labels ``y_S``; quadrature for one pending point, quasi-Monte Carlo for more), so that a batch
+does not spend queries on redundant candidates. Row ``i`` of the utilities is what pick ``i``
+was chosen by (NaN at the earlier picks); row 0 is the criterion itself (with ``method``).
+For the global criterion the rows after the first are costly: measured at ``N = K = 300``
+(2 shared cores), 0.06 s for row 0, 6 s given one pending point, 50 s given two.
+``batch_selection="max"`` takes the best ``batch_size`` utilities of one scoring instead,
+through scikit-activeml's ``simple_batch`` (as its uncertainty sampling does): row ``i`` is
+row ``i - 1`` with pick ``i - 1`` set to NaN.
 """
 
 from __future__ import annotations
@@ -62,6 +71,7 @@ from skactiveml.utils import (
     check_n_features,
     check_scalar,
     check_type,
+    rand_argmax,
     simple_batch,
 )
 from sklearn.base import clone
@@ -71,6 +81,7 @@ from sklearn.utils.validation import check_array, check_is_fitted
 from torch import Tensor
 
 from torchsym import acquisition
+from torchsym.acquisition.pending import pending_global_entropy_reduction, pending_local_entropy
 from torchsym.errors import InputDataError
 from torchsym.models import GPSymbolClassifier, LatentPosterior, as_latent_posterior
 from torchsym.models.base import check_features
@@ -78,6 +89,7 @@ from torchsym.models.link import LOGISTIC_PROBIT_SCALE, Link
 from torchsym.models.posterior import joint_posterior
 
 __all__ = [
+    "BatchSelection",
     "GPSymbolSkClassifier",
     "GlobalEntropyReduction",
     "KernelPrior",
@@ -85,6 +97,10 @@ __all__ = [
     "Method",
     "classifier_posterior",
 ]
+
+BatchSelection = Literal["pending", "max"]
+"""How ``batch_size > 1`` candidates are chosen: greedily given the earlier picks as pending
+points, or the best utilities of one scoring (scikit-activeml's ``simple_batch``)."""
 
 Method = Literal["closed_form", "adf"]
 """How :class:`GlobalEntropyReduction` computes the reduction (see
@@ -395,7 +411,10 @@ def classifier_posterior(clf: Any) -> LatentPosterior:
 class _LatentQueryStrategy(SingleAnnotatorPoolQueryStrategy):
     """What both strategies share: the checks, the fit, the scoring door and the batch."""
 
-    def _scores(self, model: LatentPosterior, X: np.ndarray, X_cand: Tensor) -> Tensor:
+    def _scorer(
+        self, model: LatentPosterior, X: np.ndarray
+    ) -> Callable[[Tensor, Tensor | None], Tensor]:
+        """``(X_cand, X_pending) -> utilities`` for one query (references drawn once)."""
         raise NotImplementedError  # pragma: no cover - both subclasses implement it
 
     def _check_params(self) -> None:
@@ -422,28 +441,60 @@ class _LatentQueryStrategy(SingleAnnotatorPoolQueryStrategy):
         check_equal_missing_label(clf.missing_label, self.missing_label_)
         check_type(fit_clf, "fit_clf", bool)
         self._check_params()
+        if self.batch_selection not in ("pending", "max"):
+            raise InputDataError(
+                f"batch_selection must be 'pending' or 'max', got {self.batch_selection!r}"
+            )
         if fit_clf:
             if sample_weight is None:
                 clf = clone(clf).fit(X, y)
             else:
                 clf = clone(clf).fit(X, y, sample_weight)
         model = classifier_posterior(clf)
-        if len(X_cand):
+        n_out = len(X) if mapping is not None else len(X_cand)
+        if batch_size <= 1 or not len(X_cand) or self.batch_selection == "max":
+            utilities = np.full(n_out, np.nan)
+            if len(X_cand):
+                with torch.no_grad():
+                    utilities[_slots(mapping, len(X_cand))] = self._scorer(model, X)(
+                        _tensor(X_cand), None
+                    ).numpy()
+            return simple_batch(
+                utilities,
+                self.random_state_,
+                batch_size=batch_size,
+                return_utilities=return_utilities,
+            )
+        return self._greedy(model, X, X_cand, mapping, n_out, batch_size, return_utilities)
+
+    def _greedy(
+        self,
+        model: LatentPosterior,
+        X: np.ndarray,
+        X_cand: np.ndarray,
+        mapping: np.ndarray | None,
+        n_out: int,
+        batch_size: int,
+        return_utilities: bool,
+    ) -> Any:
+        """Pick ``batch_size`` candidates in turn, each given the earlier ones as pending."""
+        score = self._scorer(model, X)
+        Xc = _tensor(X_cand)
+        slots = _slots(mapping, len(X_cand))
+        picks: list[int] = []  # positions in X_cand
+        rows, chosen = np.full((batch_size, n_out), np.nan), np.empty(batch_size, dtype=int)
+        for i in range(batch_size):
             with torch.no_grad():
-                scores = self._scores(model, X, _tensor(X_cand)).numpy()
-        else:
-            scores = np.zeros(0)
-        if mapping is None:
-            utilities = scores.astype(np.float64)
-        else:
-            utilities = np.full(len(X), np.nan)
-            utilities[mapping] = scores
-        return simple_batch(
-            utilities,
-            self.random_state_,
-            batch_size=batch_size,
-            return_utilities=return_utilities,
-        )
+                rows[i, slots] = score(Xc, Xc[picks] if picks else None).numpy()
+            rows[i, slots[picks]] = np.nan
+            chosen[i] = rand_argmax(rows[i], random_state=self.random_state_)[0]
+            picks.append(int(np.flatnonzero(slots == chosen[i])[0]))
+        return (chosen, rows) if return_utilities else chosen
+
+
+def _slots(mapping: np.ndarray | None, n_cand: int) -> np.ndarray:
+    """Where the candidates' utilities go: their indices in ``X``, or ``0 .. n_cand - 1``."""
+    return np.arange(n_cand) if mapping is None else np.asarray(mapping)
 
 
 class GlobalEntropyReduction(_LatentQueryStrategy):
@@ -465,6 +516,8 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
             ``"adf"`` (one assumed-density update per label).
         chunk_size: Candidates scored at once (memory; results do not depend on it);
             ``None``: automatic.
+        batch_selection: ``"pending"`` (each pick of a batch given the earlier ones as pending
+            points) or ``"max"`` (the best utilities of one scoring); see the module docstring.
         missing_label: The value of an unlabelled sample's label.
         random_state: Breaks ties and draws the reference subsample (``int``,
             ``RandomState`` or ``None``).
@@ -476,6 +529,7 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
         n_references: int | None = 1000,
         method: Method = "closed_form",
         chunk_size: int | None = None,
+        batch_selection: BatchSelection = "pending",
         missing_label: Any = MISSING_LABEL,
         random_state: Any = None,
     ) -> None:
@@ -484,6 +538,7 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
         self.n_references = n_references
         self.method = method
         self.chunk_size = chunk_size
+        self.batch_selection = batch_selection
 
     def query(
         self,
@@ -549,10 +604,18 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
         idx = self.random_state_.choice(len(X), self.n_references, replace=False)
         return X[np.sort(idx)]
 
-    def _scores(self, model: LatentPosterior, X: np.ndarray, X_cand: Tensor) -> Tensor:
+    def _scorer(
+        self, model: LatentPosterior, X: np.ndarray
+    ) -> Callable[[Tensor, Tensor | None], Tensor]:
         X_ref = _tensor(self.references(X))
         crit = acquisition.GlobalEntropyReduction(model, X_ref, self.method, self.chunk_size)
-        return crit(X_cand)
+
+        def score(X_cand: Tensor, X_pending: Tensor | None) -> Tensor:
+            if X_pending is None:
+                return crit(X_cand)
+            return pending_global_entropy_reduction(model, X_cand, X_ref, X_pending)
+
+        return score
 
 
 class LocalEntropy(_LatentQueryStrategy):
@@ -563,12 +626,20 @@ class LocalEntropy(_LatentQueryStrategy):
     ``UncertaintySampling(method="entropy")``.
 
     Args:
+        batch_selection: ``"pending"`` (each pick of a batch given the earlier ones as pending
+            points) or ``"max"`` (the best utilities of one scoring); see the module docstring.
         missing_label: The value of an unlabelled sample's label.
         random_state: Breaks ties (``int``, ``RandomState`` or ``None``).
     """
 
-    def __init__(self, missing_label: Any = MISSING_LABEL, random_state: Any = None) -> None:
+    def __init__(
+        self,
+        batch_selection: BatchSelection = "pending",
+        missing_label: Any = MISSING_LABEL,
+        random_state: Any = None,
+    ) -> None:
         super().__init__(missing_label=missing_label, random_state=random_state)
+        self.batch_selection = batch_selection
 
     def query(
         self,
@@ -612,5 +683,14 @@ class LocalEntropy(_LatentQueryStrategy):
             X, y, clf, fit_clf, sample_weight, candidates, batch_size, return_utilities
         )
 
-    def _scores(self, model: LatentPosterior, X: np.ndarray, X_cand: Tensor) -> Tensor:
-        return acquisition.LocalEntropy(model)(X_cand)
+    def _scorer(
+        self, model: LatentPosterior, X: np.ndarray
+    ) -> Callable[[Tensor, Tensor | None], Tensor]:
+        crit = acquisition.LocalEntropy(model)
+
+        def score(X_cand: Tensor, X_pending: Tensor | None) -> Tensor:
+            if X_pending is None:
+                return crit(X_cand)
+            return pending_local_entropy(model, X_cand, X_pending)
+
+        return score

@@ -28,11 +28,13 @@ from scipy.stats import multivariate_normal
 from skactiveml.classifier import ParzenWindowClassifier, SklearnClassifier
 from skactiveml.pool import UncertaintySampling
 from skactiveml.utils import MISSING_LABEL
+from sklearn.base import clone
 from sklearn.gaussian_process import GaussianProcessClassifier
 from sklearn.linear_model import LogisticRegression
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from torchsym import acquisition
+from torchsym.acquisition.pending import pending_global_entropy_reduction, pending_local_entropy
 from torchsym.errors import InputDataError
 from torchsym.integrations.skactiveml import (
     GlobalEntropyReduction,
@@ -294,6 +296,14 @@ def test_an_unfittable_scikit_learn_classifier_scores_with_its_kernels_prior():
 
 
 # --------------------------------------------------------------------------- conventions
+def test_strategies_are_scikit_learn_estimators_with_their_parameters():
+    qs = GlobalEntropyReduction(n_references=7, method="adf", batch_selection="max")
+    params = clone(qs).get_params()
+    assert params == qs.get_params()
+    assert params["n_references"] == 7 and params["missing_label"] is MISSING_LABEL
+    assert clone(LocalEntropy(random_state=3)).get_params()["random_state"] == 3
+
+
 @pytest.mark.parametrize("strategy", [GlobalEntropyReduction, LocalEntropy])
 def test_candidates_as_indices_and_as_samples_give_the_same_choice(strategy):
     X, _, y = pool()
@@ -310,12 +320,11 @@ def test_candidates_as_indices_and_as_samples_give_the_same_choice(strategy):
 
 
 @pytest.mark.parametrize("strategy", [GlobalEntropyReduction, LocalEntropy])
-def test_batches_take_the_best_utilities_in_turn(strategy):
+def test_max_batches_take_the_best_utilities_in_turn(strategy):
     X, _, y = pool()
     clf = our_classifier().fit(X, y)
-    idx, u = strategy(random_state=0).query(
-        X, y, clf, fit_clf=False, batch_size=3, return_utilities=True
-    )
+    qs = strategy(batch_selection="max", random_state=0)
+    idx, u = qs.query(X, y, clf, fit_clf=False, batch_size=3, return_utilities=True)
     assert idx.shape == (3,) and u.shape == (3, N) and len(set(idx)) == 3
     order = np.argsort(-np.nan_to_num(u[0], nan=-np.inf))
     assert list(idx) == list(order[:3])
@@ -323,11 +332,49 @@ def test_batches_take_the_best_utilities_in_turn(strategy):
         expected = u[i - 1].copy()
         expected[idx[i - 1]] = np.nan
         assert_close(torch.as_tensor(u[i]), torch.as_tensor(expected), equal_nan=True)
-    only = strategy(random_state=0).query(X, y, clf, fit_clf=False, batch_size=3)
+    only = qs.query(X, y, clf, fit_clf=False, batch_size=3)
     assert isinstance(only, np.ndarray) and list(only) == list(idx)
+
+
+@pytest.mark.parametrize("strategy", [GlobalEntropyReduction, LocalEntropy])
+def test_pending_batches_pick_each_given_the_earlier_picks(strategy):
+    X, _, y = pool(24)  # a small pool: the rows after the first cost ~100x more
+    clf = our_classifier().fit(X, y)
+    qs = strategy(random_state=0)  # batch_selection="pending", the default
+    idx, u = qs.query(X, y, clf, fit_clf=False, batch_size=3, return_utilities=True)
+    assert idx.shape == (3,) and u.shape == (3, len(X)) and len(set(idx)) == 3
+    unl = np.flatnonzero(np.isnan(y))
+    Xt, model = torch.as_tensor(X, dtype=F64), clf.model_
+    for i in range(3):
+        if i == 0:
+            expected = (
+                core_global(model, X[unl], X)
+                if strategy is GlobalEntropyReduction
+                else (core_local(model, X[unl]))
+            )
+        elif strategy is GlobalEntropyReduction:
+            expected = pending_global_entropy_reduction(model, Xt[unl], Xt, Xt[idx[:i]])
+        else:
+            expected = pending_local_entropy(model, Xt[unl], Xt[idx[:i]])
+        row = u[i, unl]
+        taken = np.isin(unl, idx[:i])
+        assert np.isnan(row[taken]).all() and np.isnan(np.delete(u[i], unl)).all()
+        assert_close(torch.as_tensor(row[~taken]), expected[torch.as_tensor(~taken)])
+        assert idx[i] == unl[np.nanargmax(row)]
+    only = qs.query(X, y, clf, fit_clf=False, batch_size=3)
+    assert isinstance(only, np.ndarray) and list(only) == list(idx)
+
+
+@pytest.mark.parametrize("strategy", [GlobalEntropyReduction, LocalEntropy])
+def test_a_batch_larger_than_the_candidates_is_reduced_with_a_warning(strategy):
+    X, _, y = pool()
+    clf = our_classifier().fit(X, y)
+    cand = np.flatnonzero(np.isnan(y))[:2]
     with pytest.warns(UserWarning, match="batch_size"):
-        idx = strategy(random_state=0).query(X, y, clf, fit_clf=False, batch_size=N)
-    assert len(idx) == int(np.isnan(y).sum())
+        idx = strategy(random_state=0).query(
+            X, y, clf, fit_clf=False, candidates=cand, batch_size=3
+        )
+    assert sorted(idx) == sorted(cand)
 
 
 def test_random_state_breaks_ties_reproducibly():
@@ -398,6 +445,8 @@ def test_bad_input_is_refused():
         qs.query(X, y[:-1], clf)
     with pytest.raises(InputDataError, match="method"):
         GlobalEntropyReduction(method="refit").query(X, y, clf)
+    with pytest.raises(InputDataError, match="batch_selection"):
+        LocalEntropy(batch_selection="proportional").query(X, y, clf)
     with pytest.raises(ValueError, match="n_references"):
         GlobalEntropyReduction(n_references=0).query(X, y, clf)
     with pytest.raises(ValueError, match="features"):
