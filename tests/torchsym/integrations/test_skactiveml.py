@@ -54,7 +54,6 @@ ITERATIONS = 60  # GP optimiser steps (enough to converge on a handful of labels
 # SklearnClassifier warns when its GaussianProcessClassifier cannot be fitted (one labelled
 # class) and falls back to label counts; the tests that fit it so expect that warning.
 SKLEARN_FALLBACK = "ignore:The 'base_estimator' could not be fitted:UserWarning"
-SKLEARN_COUNTS = "ignore:Since the 'base_estimator' could not be fitted:UserWarning"
 
 
 def pool(n: int = N, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
