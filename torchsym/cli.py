@@ -69,9 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument(
         "--workers",
         type=_count,
-        default=None,
-        help="processes that sample the situations (default: every CPU, at most 8, from "
-        f"{_PARALLEL_SCENES} scenes on); any number samples the same ones",
+        default=1,
+        help="processes that sample the situations (each one starts by importing torch, about "
+        "2 s; worth it where cores are idle); any number samples the same ones",
     )
     lp.add_argument(
         "--robot", action="store_true", help="the robot builds each query (experiment 2)"
@@ -225,10 +225,6 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
     return 0
 
 
-_PARALLEL_SCENES = 1000
-"""From this many scenes to sample on, ``torchsym learn`` samples on every CPU by default (a
-sampling process takes about 2 s to start: it imports torch)."""
-
 _NAMES = "b box, s ball, c cylinder, t tray, numbered within their scene (b1, b2: its boxes)"
 
 
@@ -252,7 +248,7 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         print(f"torchsym learn: error: {taken[0]} exists (--force replaces it)", file=sys.stderr)
         return 2
     pool = 0 if a.robot else a.pool  # the robot builds its queries: no bank to sample
-    workers = a.workers or (_cpus() if pool + a.test >= _PARALLEL_SCENES else 1)
+    workers = a.workers
     _stage(
         f"sampling {f'{pool} {a.symbol} situations for the bank and ' if pool else ''}"
         f"{a.test} for the test set ({f'{workers} processes' if workers > 1 else 'one process'})"
@@ -313,15 +309,6 @@ def _learn_outputs(out: str) -> tuple[str, str, str]:
     """
     stem = out[: -len(".pt")] if out.endswith(".pt") else out
     return out, f"{stem}.queries.jsonl", f"{stem}.png"
-
-
-def _cpus() -> int:
-    """The CPUs this process may run on, at most 8."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        n = os.cpu_count() or 1
-    return max(1, min(8, n))
 
 
 def _stage(text: str) -> None:
