@@ -404,8 +404,14 @@ def pending_scores(
         X_ref = check_inputs(X_ref, "X_ref", d, "reference set")
     Xp = _check_pending(X_pending, d)
     if X.dim() > 2 and _flat(post, X_ref, Xp):  # t-batches of one model: one pool
-        flat = pending_scores(
-            post, X.reshape(-1, X.shape[-1]), X_ref, Xp, qmc_samples=qmc_samples, seed=seed
+        flat = pending_scores(  # post is in probit units already
+            post,
+            X.reshape(-1, X.shape[-1]),
+            X_ref,
+            Xp,
+            link="probit",
+            qmc_samples=qmc_samples,
+            seed=seed,
         )
         info = flat.information
         return ConditionalScores(
@@ -422,7 +428,9 @@ def pending_scores(
         cov_ss.diagonal(dim1=-2, dim2=-1).copy_(var_s.expand(cov_ss.shape[:-1]))
         cov_cs = post.cross_covariance(X, Xp)  # batch x N x m
     if X_ref is None:
-        return conditional_scores(mean_s, cov_ss, mean_c, var_c, cov_cs, qmc_samples=qmc_samples)
+        return conditional_scores(
+            mean_s, cov_ss, mean_c, var_c, cov_cs, qmc_samples=qmc_samples, seed=seed
+        )
     mean_r, var_r = post.marginals(X_ref)  # batch x K
     no_s = mean_r.new_zeros(*mean_r.shape, 0)
     cov_rs = no_s if Xp is None else post.cross_covariance(X_ref, Xp)  # batch x K x m

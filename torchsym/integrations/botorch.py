@@ -89,6 +89,8 @@ __all__ = [
     "qLocalEntropy",
 ]
 
+_PROBIT: Link = "probit"
+"""``self.latent`` is in probit units already (an adapter that cannot tell its link says so)."""
 _T_BATCH_CHUNK = 256
 """q-batches (``q > 1``) valued together: bounds the ``b x (m + q) x K`` moments in memory."""
 
@@ -301,7 +303,7 @@ class _PendingMixin:
             if Xp is None:
                 return closed(pool).reshape(X.shape[:-2])
             s = pending_scores(
-                latent, pool, X_ref, Xp, qmc_samples=self.qmc_samples, seed=self.seed
+                latent, pool, X_ref, Xp, link=_PROBIT, qmc_samples=self.qmc_samples, seed=self.seed
             )
             out = s.entropy if X_ref is None else s.information
             return out.reshape(X.shape[:-2])  # type: ignore[union-attr]
@@ -356,7 +358,7 @@ class qGlobalEntropyReduction(_PendingMixin, AcquisitionFunction):  # noqa: N801
         X_ref = _checked(X_ref, "X_ref", model_dim(self.latent), "reference set")
         self.register_buffer("X_ref", X_ref)
         self.qmc_samples, self.seed = qmc_samples, seed
-        self._closed = GlobalEntropyReduction(self.latent, X_ref)
+        self._closed = GlobalEntropyReduction(self.latent, X_ref, link=_PROBIT)
         self.set_X_pending(X_pending)
 
     @t_batch_mode_transform()
@@ -406,7 +408,7 @@ class qLocalEntropy(_PendingMixin, AcquisitionFunction):  # noqa: N801 - BoTorch
         super().__init__(model)
         self.latent = as_latent_posterior(model, None if isinstance(model, TorchsymModel) else link)
         self.qmc_samples, self.seed = qmc_samples, seed
-        self._closed = LocalEntropy(self.latent)
+        self._closed = LocalEntropy(self.latent, link=_PROBIT)
         self.set_X_pending(X_pending)
 
     @t_batch_mode_transform()
