@@ -89,6 +89,7 @@ nav:
   - Experiments: experiments.md
   - Examples:
       - examples/index.md
+      - examples/botorch_loop.md
       - examples/learn_a_symbol.md
       - examples/plugin_global_criterion.md
       - examples/robot_builds_a_scene.md
