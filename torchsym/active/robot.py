@@ -124,7 +124,7 @@ class RobotSource:
             16-32 degree placement rotation error) and the teacher labels what was left; with
             it builds succeed, but the learner never sees objects on other faces (in
             experiment 2, ``on`` then ended at 0.85-0.87 instead of 0.88-0.94: see
-            docs/kinematics.md). Candidates are drawn until ``candidates`` pass (at most
+            docs/experiments.md). Candidates are drawn until ``candidates`` pass (at most
             ``FACE_DRAWS`` times as many draws), else the draws are used as they are.
 
     Raises:

@@ -33,7 +33,7 @@ few labels, from which lengthscales cannot be estimated reliably. The defaults, 
 ``sqrt(d)`` on the standardised features of :mod:`torchsym.symbols.features` (the typical distance
 between two inputs) and output scale 16, come from a comparison on the samplers' pools
 (20 runs each, 1 positive + 10 or 20 random labels, 1500 test situations; see
-``docs/torchsym.md``): they were the best or within one standard error of the best for
+``docs/guide/symbols.md``): they were the best or within one standard error of the best for
 ``upright``, ``on`` and ``close``, and learned hyperparameters (Gamma priors) were no better.
 ``learn_hyperparameters=True`` learns them jointly with the variational parameters under
 Gamma priors instead.

@@ -6,7 +6,7 @@ vertical offset, ``upright`` on the tilt. With one shared lengthscale the kernel
 similarity on the irrelevant dimensions and 20 labels are not enough (``close`` stays at the
 majority class, about 0.65). Learning ARD hyperparameters from the teacher's 20 labels helps
 but stays below fixed values calibrated beforehand and costs 5-35 times the fit time
-(``benchmarks/hyperparameters.py``; ``docs/torchsym.md`` has the figures), so each symbol gets
+(``benchmarks/hyperparameters.py``; ``docs/guide/symbols.md`` has the figures), so each symbol gets
 fixed ARD lengthscales chosen *before* any teaching: type-II maximum likelihood (the
 variational ELBO under the Gamma priors of
 :class:`~torchsym.models.GPSymbolClassifier`) on a calibration set of ``n`` situations from the
