@@ -50,7 +50,7 @@ H(table(s))]``. The expectation over ``xi`` is done by quadrature, exact in ``(c
 * ``m >= 2``: a fixed scrambled Sobol sequence (:class:`torch.quasirandom.SobolEngine`,
   seed :data:`QMC_SEED`, :data:`QMC_SAMPLES` points), each point weighted ``1 / Q`` in its
   orthant. Measured error of the mean information at ``m = 2`` against brute-force orthant sums
-  CDF: up to ``2.4e-3`` relative, ``7e-6`` absolute (nested-quadrature brute force in the test);
+  (nested quadrature): up to ``2.4e-3`` relative, ``7e-6`` absolute (the test);
   it grows with ``m`` as the ``2^m`` orthants share the points (a few pending points are its
   use). Cost ``N K Q`` bivariate normal evaluations (53 s at ``N = 500``, ``K = 100``,
   ``Q = 1024`` on one loaded core).
