@@ -13,3 +13,23 @@ def pytest_configure(config):
     """
     if os.environ.get("PYTEST_XDIST_WORKER"):
         torch.set_num_threads(1)
+
+
+def _missing(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is None
+
+
+# the integrations' modules import their host library at the top: their doctests are collected
+# only where the extra is installed (their tests skip with a reason otherwise)
+collect_ignore = [
+    path
+    for path, extra in [
+        ("torchsym/integrations/botorch.py", "botorch"),
+        ("torchsym/integrations/skactiveml.py", "skactiveml"),
+        ("torchsym/models/sklearn.py", "sklearn"),
+        ("torchsym/models/adapt.py", "sklearn"),
+    ]
+    if _missing(extra)
+]
