@@ -14,10 +14,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import IO, TYPE_CHECKING
 
 from scenegen.cli import OneLineParser, whole_number
@@ -267,9 +268,8 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         symbol,
         lambda: float(classification_rate(symbol.classifier, X_test, y_test)),  # type: ignore[arg-type]
     )
-    with log:
+    with log, _threads(1):  # small tensors: see _threads
         if a.robot:
-            _one_thread()
             print(f"legend: {_NAMES}; each question is about the scene the robot built; {rate_of}")
             _learn_with_robot(a, symbol, teacher, log)
         else:
@@ -489,6 +489,25 @@ def _one_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+@contextlib.contextmanager
+def _threads(n: int) -> Iterator[None]:
+    """Run torch on ``n`` threads inside the block (the count before comes back after it).
+
+    ``torchsym learn``'s tensors are small (a few hundred candidates and references, 5000 test
+    situations); with torch's default of one thread per core, its 20 queries on `on` took 59 s
+    on a 2-core machine busy with other jobs against 2.3 s on one thread, with the same
+    answers, beliefs and rates (``on.queries.jsonl`` identical).
+    """
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _atom(symbol: str, situation: object) -> str:

@@ -133,23 +133,34 @@ def test_cli_learn_never_replaces_an_output_without_force(tmp_path, capsys, exis
 def test_cli_learn_force_replaces_and_an_interrupted_run_keeps_its_queries(
     tmp_path, capsys, monkeypatch
 ):
-    """``--force`` writes afresh; Ctrl-C after the first question leaves its lines and picture."""
+    """``--force`` writes afresh; Ctrl-C after the first question leaves its lines and picture.
+
+    The queries run on one torch thread, and the caller's thread count comes back after them.
+    """
+    import torch
+
     from torchsym.active import Learner
 
     out = tmp_path / "close"  # without .pt: close, close.queries.jsonl, close.png
     (tmp_path / "close.queries.jsonl").write_text("old\n")
     step = Learner.step
-    calls = []
+    threads = []
 
     def interrupted(self, teacher):
-        calls.append(1)
-        if len(calls) == 2:
+        threads.append(torch.get_num_threads())
+        if len(threads) == 2:
             raise KeyboardInterrupt
         return step(self, teacher)
 
     monkeypatch.setattr(Learner, "step", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        main(["learn", "close", *TINY[:1], "3", *TINY[2:], "-o", str(out), "--force"])
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            main(["learn", "close", *TINY[:1], "3", *TINY[2:], "-o", str(out), "--force"])
+        assert torch.get_num_threads() == 2 and threads == [1, 1]
+    finally:
+        torch.set_num_threads(before)
     rows = _jsonl(tmp_path / "close.queries.jsonl")
     assert [row["asked"]["number"] for row in rows] == [0, 1]
     assert Symbol.load(out).classifier.train_X.shape == (2, 18)
