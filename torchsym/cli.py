@@ -3,6 +3,7 @@
 ::
 
     torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0] [-o on.pt]
+                      [--force] [--workers 1] [--robot]   # also on.queries.jsonl, on.png
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
@@ -249,14 +250,12 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         print(f"torchsym learn: error: {taken[0]} exists (--force replaces it)", file=sys.stderr)
         return 2
     pool = 0 if a.robot else a.pool  # the robot builds its queries: no bank to sample
-    workers = a.workers
-    _stage(
-        f"sampling {f'{pool} {a.symbol} situations for the bank and ' if pool else ''}"
-        f"{a.test} for the test set ({f'{workers} processes' if workers > 1 else 'one process'})"
-    )
+    bank_and = f"{pool} for the bank and " if pool else ""
+    on = f"{a.workers} processes" if a.workers > 1 else "one process"
+    _stage(f"sampling {a.symbol} situations: {bank_and}{a.test} for the test set ({on})")
     with _SamplingBars() as bars:
         setup = learning_setup(
-            a.symbol, pool, a.test, a.strategy, a.reference, a.seed, workers=workers,
+            a.symbol, pool, a.test, a.strategy, a.reference, a.seed, workers=a.workers,
             progress=bars.update,
         )  # fmt: skip
     symbol, X_test, y_test = setup.symbol, setup.X_test, setup.y_test

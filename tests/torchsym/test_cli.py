@@ -81,7 +81,8 @@ def test_cli_learn_small(tmp_path, capsys):
     assert len(lines) == 4 and "test rate" in lines[-1] and len(rest) == 4
     assert "(initial example)" in lines[0]
     # progress from the start: the sampling bars, the first fit, the end
-    stages = ["sampling 120 close situations", "sampling the bank", "120/120"]
+    stages = ["sampling close situations: 120 for the bank and 100 for the test set"]
+    stages += ["sampling the bank", "120/120"]
     stages += ["sampling the test set", "100/100", "fitting the classifier", "saved "]
     assert [x for x in stages if x not in r.stderr] == []
     sym = Symbol.load(out)
@@ -191,7 +192,10 @@ def test_cli_learn_with_the_robot_uses_the_robot_source(tmp_path, capsys, monkey
     assert "the scene the robot built" in legend and "b box, s ball" in legend
     assert len(lines) == 3 and "(initial example, on the table)" in lines[0]
     assert all("built in 3 operations (1 failed" in x for x in lines[1:])
-    assert "sampling 50 for the test set" in captured.err and "query 2: choosing" in captured.err
+    assert (
+        "sampling close situations: 50 for the test set" in captured.err
+        and "query 2: choosing" in captured.err
+    )
     assert Symbol.load(out).classifier.train_X.shape == (3, 18)
     rows = _jsonl(tmp_path / "close.queries.jsonl")
     assert [row["asked"].get("operations") for row in rows] == [None, 3, 3]
