@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -375,7 +376,9 @@ class _QueryLog:
         print(f"query {q:2d}/{self.a.queries}: {head}{answer}  test rate {rate:.3f}", flush=True)
         situation = rec.situation
         if situation is None or self._file is None:
-            raise RuntimeError("torchsym learn: a query without a situation")
+            from torchsym.errors import ProtocolError
+
+            raise ProtocolError("_QueryLog.record: a query without a situation, or outside `with`")
         d = situation.scene.to_dict()
         d["query"] = {"symbol": self.a.symbol, "args": list(situation.args)}
         belief = float(rec.proposal.belief)
@@ -383,7 +386,7 @@ class _QueryLog:
             "number": q,
             "atom": _atom(self.a.symbol, situation),
             "label": label,
-            "belief": None if belief != belief else round(belief, 6),  # NaN: before any fit
+            "belief": None if math.isnan(belief) else round(belief, 6),  # NaN: before any fit
             "test_rate": rate,
             **asked,
         }
