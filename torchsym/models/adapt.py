@@ -71,15 +71,15 @@ def _adapt(model: Any, link: Link | None) -> tuple[LatentPosterior, Link]:
     if is_botorch_model(model):
         if link is None and isinstance(model, gpytorch.models.ExactGP):
             raise UnknownLinkError(_exact_gp_message(name))
-        post = BoTorchPosterior(model)
-        return post, _resolve(post.link, link, name)
+        post = BoTorchPosterior(model, link)  # refuses a link its likelihood contradicts
+        return post, _resolve(post.link, None, name)
     if isinstance(model, gpytorch.models.ExactGP):
         if link is None:
             raise UnknownLinkError(_exact_gp_message(name))
-        return GPyTorchPosterior(model), check_link(link)
+        return GPyTorchPosterior(model, link), check_link(link)
     if isinstance(model, gpytorch.models.GP):
-        post = GPyTorchPosterior(model)
-        return post, _resolve(post.link, link, name)
+        post = GPyTorchPosterior(model, link)  # refuses a link its likelihood contradicts
+        return post, _resolve(post.link, None, name)
     if is_sklearn_gpc(model):
         return SklearnGPCPosterior(model), _resolve("logistic", link, name)
     raise TypeError(

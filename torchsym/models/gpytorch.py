@@ -108,8 +108,7 @@ class GPyTorchPosterior(torch.nn.Module):
             check_link(link)
             if found is not None and found != link:
                 raise UnknownLinkError(
-                    f"link={link!r} contradicts the model's likelihood "
-                    f"({type(model.likelihood).__name__}: {found!r})"
+                    f"link={link!r} contradicts {type(model).__name__}, whose link is {found!r}"
                 )
         self.link: Link | None = link or found
 
