@@ -41,13 +41,15 @@ by the probit approximation of :mod:`torchsym.models.link`). Where nothing can b
 which ``SklearnClassifier`` answers with the label counts and a warning), the scores are those
 of the GP prior of the classifier's kernel. Any other classifier is refused.
 
-Batches (``batch_size > 1``), with ``batch_selection="pending"`` (the default), are chosen
-greedily with pending points: pick ``i`` maximises the criterion given that the labels of picks
-``0 .. i - 1`` are still to come (:mod:`torchsym.acquisition.pending`: ``mean_r I(y_c; y_r |
-y_S)`` for the global criterion, ``H(y_c | y_S)`` for the local one, averaged over the pending
-labels ``y_S``; quadrature for one pending point, quasi-Monte Carlo for more), so that a batch
-does not spend queries on redundant candidates. Row ``i`` of the utilities is what pick ``i``
-was chosen by (NaN at the earlier picks); row 0 is the criterion itself (with ``method``).
+Batches (``batch_size > 1``), with ``batch_selection="pending"`` (the default of
+:class:`LocalEntropy`; an option of :class:`GlobalEntropyReduction`, whose default is
+``"max"`` for the cost below), are chosen greedily with pending points: pick ``i`` maximises
+the criterion given that the labels of picks ``0 .. i - 1`` are still to come
+(:mod:`torchsym.acquisition.pending`: ``mean_r I(y_c; y_r | y_S)`` for the global criterion,
+``H(y_c | y_S)`` for the local one, averaged over the pending labels ``y_S``; quadrature for
+one pending point, quasi-Monte Carlo for more), so that a batch does not spend queries on
+redundant candidates. Row ``i`` of the utilities is what pick ``i`` was chosen by (NaN at the
+earlier picks); row 0 is the criterion itself (with ``method``).
 For the global criterion the rows after the first are costly: measured at ``N = K = 300``
 (2 shared cores), 0.06 s for row 0, 6 s given one pending point, 50 s given two.
 ``batch_selection="max"`` takes the best ``batch_size`` utilities of one scoring instead,
@@ -516,8 +518,10 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
             ``"adf"`` (one assumed-density update per label).
         chunk_size: Candidates scored at once (memory; results do not depend on it);
             ``None``: automatic.
-        batch_selection: ``"pending"`` (each pick of a batch given the earlier ones as pending
-            points) or ``"max"`` (the best utilities of one scoring); see the module docstring.
+        batch_selection: ``"max"`` (default: the best utilities of one scoring, as
+            scikit-activeml's own strategies batch) or ``"pending"`` (each pick of a batch given
+            the earlier ones as pending points: exact and diverse, but about 100 times the cost
+            of a scoring per pending point; see the module docstring).
         missing_label: The value of an unlabelled sample's label.
         random_state: Breaks ties and draws the reference subsample (``int``,
             ``RandomState`` or ``None``).
@@ -529,7 +533,7 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
         n_references: int | None = 1000,
         method: Method = "closed_form",
         chunk_size: int | None = None,
-        batch_selection: BatchSelection = "pending",
+        batch_selection: BatchSelection = "max",
         missing_label: Any = MISSING_LABEL,
         random_state: Any = None,
     ) -> None:

@@ -339,7 +339,7 @@ def test_max_batches_take_the_best_utilities_in_turn(strategy):
 def test_pending_batches_pick_each_given_the_earlier_picks(strategy):
     X, _, y = pool(24)  # a small pool: the rows after the first cost ~100x more
     clf = our_classifier().fit(X, y)
-    qs = strategy(random_state=0)  # batch_selection="pending", the default
+    qs = strategy(batch_selection="pending", random_state=0)
     idx, u = qs.query(X, y, clf, fit_clf=False, batch_size=3, return_utilities=True)
     assert idx.shape == (3,) and u.shape == (3, len(X)) and len(set(idx)) == 3
     unl = np.flatnonzero(np.isnan(y))
@@ -459,3 +459,8 @@ def test_bad_input_is_refused():
         three.fit(X, y3)
     with pytest.raises(InputDataError, match="classes"):
         qs.query(X, y3, three, fit_clf=False)
+
+
+def test_batch_defaults_are_the_cheap_one_for_global_and_pending_for_local():
+    assert GlobalEntropyReduction().batch_selection == "max"  # "pending" costs ~100x per row
+    assert LocalEntropy().batch_selection == "pending"
