@@ -624,7 +624,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from scenegen.errors import SceneFormatError
     from torchsym.errors import TorchsymError
 
-    a = _parser().parse_args(argv)
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args[:1] == ["learn"] and not {"-h", "--help"} & set(args):
+        # the first line within the first second: loading torch and the models takes seconds
+        print("torchsym learn: loading torch and the models ...", file=sys.stderr, flush=True)
+    a = _parser().parse_args(args)
     try:
         return {
             "state": _cmd_state,

@@ -125,7 +125,8 @@ def test_cli_learn_never_replaces_an_output_without_force(tmp_path, capsys, exis
     code = main(["learn", "close", *TINY, "-o", str(tmp_path / "x.pt")])
     err = capsys.readouterr().err
     assert code == 2 and err.strip().splitlines() == [
-        f"torchsym learn: error: {tmp_path / existing} exists (--force replaces it)"
+        "torchsym learn: loading torch and the models ...",  # the first line, before torch
+        f"torchsym learn: error: {tmp_path / existing} exists (--force replaces it)",
     ]
     assert sorted(p.name for p in tmp_path.iterdir()) == [existing]
     assert (tmp_path / existing).read_text() == "keep me\n"
@@ -236,3 +237,20 @@ def test_calibrate_rejects_a_tiny_set(capsys):
     with pytest.raises(SystemExit):
         main(["calibrate", "upright", "-n", "1"])
     assert "-n: must be >= 2" in capsys.readouterr().err
+
+
+def test_cli_learn_says_something_before_torch_is_imported():
+    """The first line comes before torch loads (seconds): ``import torchsym`` is lazy."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, torchsym.cli\n"
+        "assert 'torch' not in sys.modules, 'torch imported before the first line'\n"
+        "import torchsym\n"
+        "assert 'torch' not in sys.modules\n"
+        "print(torchsym.Learner.__name__, torchsym.models.__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["Learner", "torchsym.models"]
