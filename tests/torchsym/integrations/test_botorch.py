@@ -250,3 +250,18 @@ def test_a_regression_model_needs_a_link(data):
         atol=1e-10,
         rtol=0,
     )
+
+
+def test_the_core_criterion_itself_takes_botorchs_t_batches():
+    """``optimize_acqf_discrete(GlobalEntropyReduction(clf, ref), q=1, choices=pool)`` works.
+
+    BoTorch scores ``b x 1 x d`` choices; the core criterion broadcasts them with the unbatched
+    classifier (``b x 1`` scores) and picks what it picks on the ``N x d`` pool.
+    """
+    clf = fitted_classifier(seed=4)
+    pool, ref = _uniform(300, 2, seed=5), _uniform(40, 2, seed=6)
+    acq = GlobalEntropyReduction(clf, ref)
+    x, value = optimize_acqf_discrete(acq, q=1, choices=pool)
+    best = int(acq(pool).argmax())
+    assert_close(x, pool[best : best + 1])
+    assert_close(value, acq(pool)[best : best + 1])
