@@ -14,8 +14,12 @@ and reports the best of three runs:
   inducing points, trained 100 Adam steps);
 * ``sklearn GaussianProcessClassifier``: scikit-learn's Laplace GP classifier through
   ``SklearnGPCPosterior`` (logistic, probit approximation);
-* ``botorch qGlobalEntropyReduction``: ``optimize_acqf_discrete(q=1)`` over the ``N`` choices
-  with our classifier behind ``TorchsymModel`` (botorch extra);
+* ``botorch SingleTaskVariationalGP (as is)``: a BoTorch model of the user's
+  (``BernoulliLikelihood``, inducing points at the labelled inputs, 100 Adam steps) passed to
+  the criterion as it is, and then through ``qGlobalEntropyReduction`` and
+  ``optimize_acqf_discrete(q=1)`` over the ``N`` choices (botorch extra);
+* ``botorch TorchsymModel(clf)``: ``optimize_acqf_discrete(q=1)`` with our classifier behind
+  BoTorch's ``Model`` interface;
 * ``skactiveml GlobalEntropyReduction``: the scikit-activeml strategy's ``query`` with our
   classifier wrapped (skactiveml extra);
 * ``skactiveml MonteCarloEER``: scikit-activeml's own expected error reduction (log loss: the
@@ -183,6 +187,18 @@ def main() -> None:
         Path(a.json).write_text(json.dumps(out, indent=1) + "\n")
 
 
+def _train_variational(model, X: torch.Tensor, y: torch.Tensor) -> None:
+    """100 Adam steps on the ELBO of a BoTorch variational GP (the user's own fit)."""
+    mll = gpytorch.mlls.VariationalELBO(model.likelihood, model.model, num_data=len(y))
+    opt = torch.optim.Adam(model.parameters(), lr=0.05)
+    model.train()
+    for _ in range(100):
+        opt.zero_grad()
+        (-mll(model.model(X), y)).backward()
+        opt.step()
+    model.eval()
+
+
 def _botorch_row(clf, cand, ref, want, row) -> None:
     try:
         from botorch.optim import optimize_acqf_discrete
@@ -191,6 +207,26 @@ def _botorch_row(clf, cand, ref, want, row) -> None:
     except ImportError as e:
         print(f"botorch: not available ({e}; pip install torchsym[botorch])")
         return
+    import warnings
+
+    from botorch.exceptions import InputDataWarning
+    from botorch.models import SingleTaskVariationalGP
+    from gpytorch.likelihoods import BernoulliLikelihood
+
+    train = clf.train_X
+    with warnings.catch_warnings():  # labels are not standardised outcomes: they are labels
+        warnings.simplefilter("ignore", InputDataWarning)
+        stvgp = SingleTaskVariationalGP(
+            train, clf.train_y[:, None], likelihood=BernoulliLikelihood(), inducing_points=train
+        )
+    _train_variational(stvgp, train, clf.train_y)
+    _door("botorch SingleTaskVariationalGP (as is)", stvgp, cand, ref, row)
+    q_stvgp = qGlobalEntropyReduction(stvgp, ref)
+    row(
+        "  ... through qGlobalEntropyReduction",
+        _time(lambda: optimize_acqf_discrete(q_stvgp, q=1, choices=cand)),
+        "optimize_acqf_discrete",
+    )
     acq = qGlobalEntropyReduction(TorchsymModel(clf), ref)
 
     def pick() -> torch.Tensor:
@@ -199,7 +235,7 @@ def _botorch_row(clf, cand, ref, want, row) -> None:
     with torch.no_grad():
         best = pick()
     same = bool((best == cand[int(want.argmax())]).all())
-    row("botorch qGlobalEntropyReduction", _time(pick), f"same pick as torchsym: {same}")
+    row("botorch TorchsymModel(clf), q=1", _time(pick), f"same pick as torchsym: {same}")
 
 
 def _skactiveml_rows(train, y, cand, ref, want, eer_candidates, row) -> None:

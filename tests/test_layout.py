@@ -135,3 +135,24 @@ def test_every_subpackage_opens_with_a_docstring_and_exports():
         if not ast.get_docstring(tree) or not has_all:
             missing.append(mod)
     assert missing == []
+
+
+def test_torchsyms_lazy_names_are_its_all_and_its_type_checking_imports():
+    """``_LAZY`` (what ``__getattr__`` imports), ``__all__`` and the static imports agree."""
+    import ast
+    import importlib
+    from pathlib import Path
+
+    import torchsym
+
+    tree = ast.parse(Path(torchsym.__file__).read_text())
+    static = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            for imp in node.body:
+                static.update({a.name: imp.module for a in imp.names})
+    assert static == torchsym._LAZY
+    assert set(torchsym.__all__) == set(torchsym._LAZY) | {"__version__"}
+    for name, module in torchsym._LAZY.items():
+        assert getattr(torchsym, name) is getattr(importlib.import_module(module), name)
+    assert "importlib" not in dir(torchsym) and "Learner" in dir(torchsym)

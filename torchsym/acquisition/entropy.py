@@ -125,6 +125,9 @@ _SERIES_TERMS = 20
 """Below ``|rho| = 0.25`` the MI uses 20 terms of the tetrachoric series (error < 3e-15)."""
 _ELEMENTS_PER_CHUNK = 1 << 17
 """Default bound on ``batch * N_chunk * K`` in the closed form and ADF (memory and cache)."""
+_ELEMENTS_PER_FETCH = 1 << 20
+"""Bound on ``batch * N_fetch * K`` per cross-covariance call of a model without
+``cross_covariance_with`` (each call evaluates the references anew)."""
 
 
 def binary_entropy(p: Tensor) -> Tensor:
@@ -382,11 +385,18 @@ class GlobalEntropyReduction(AcquisitionFunction):
             side_r = _side(mean_r, var_r)  # reference side once: batch x 1 x K
             h_r = side_r.entropy.mean(-1)  # batch x 1
         cov_ref = cross_covariance_fn(model, X_ref)  # the reference side once, where it can
+        fetch = chunk  # candidates per cross-covariance call
+        if not hasattr(model, "cross_covariance_with"):
+            # a model that evaluates the references anew at each call (GPyTorch, BoTorch):
+            # fewer, larger blocks, each sliced into the chunks of the pair table
+            per = max(1, torch.broadcast_shapes(mean_c.shape[:-2], mean_r.shape[:-2]).numel())
+            fetch = chunk * max(1, _ELEMENTS_PER_FETCH // (per * X_ref.shape[-2] * chunk))
         out = []
         for i in range(0, X.shape[-2], chunk):
-            Xc = X[..., i : i + chunk, :]
+            if i % fetch == 0:
+                block = cov_ref(X[..., i : i + fetch, :])  # batch x N_fetch x K
             mc, vc = mean_c[..., i : i + chunk, :], var_c[..., i : i + chunk, :]
-            cov = cov_ref(Xc)  # batch x Nc x K
+            cov = block[..., i % fetch : i % fetch + chunk, :]  # batch x Nc x K
             if self.method == "closed_form":
                 # mean_r I(c; r) = H(y_c) + mean_r H(y_r) - mean_r H(y_c, y_r)
                 side_c = _side(mc, vc)  # batch x Nc x 1

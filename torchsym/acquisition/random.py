@@ -10,13 +10,14 @@ from the pool. The draws are reproducible through a :class:`torch.Generator`, an
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from gpytorch.models import GP
 from torch import Tensor
 
 from torchsym.acquisition.base import AcquisitionFunction, check_inputs
-from torchsym.errors import InputDataError
+from torchsym.errors import InputDataError, UnknownLinkError
 from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import LatentPosterior, model_batch_shape
 
@@ -52,7 +53,7 @@ class RandomScore(AcquisitionFunction):
         generator: Generators = None,
     ) -> None:
         torch.nn.Module.__init__(self)
-        self.model = None if model is None else as_latent_posterior(model)
+        self.model = None if model is None else _batch_reader(model)
         self.generator = generator
 
     def forward(self, X: Tensor) -> Tensor:
@@ -67,6 +68,18 @@ class RandomScore(AcquisitionFunction):
         X = self._check_X(X)
         batch = torch.broadcast_shapes(X.shape[:-2], model_batch_shape(self.model))
         return random_score(X.expand(*batch, *X.shape[-2:]), self.generator)
+
+
+def _batch_reader(model: LatentPosterior | GP | Any) -> Any:
+    """The model as the criteria read it, or as it is where its link cannot be told.
+
+    Random scores need only the batch shape, so a model whose link is unknown (an ``ExactGP``)
+    is taken as it is rather than refused.
+    """
+    try:
+        return as_latent_posterior(model)
+    except UnknownLinkError:
+        return model
 
 
 def random_score(X: Tensor, generator: Generators = None) -> Tensor:

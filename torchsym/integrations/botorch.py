@@ -224,10 +224,13 @@ class _PendingMixin:
     qmc_samples: int
     seed: int
 
-    def _init_common(self, model: Any, link: Link | None) -> Model:
-        if is_botorch_model(model):
-            return model
-        return TorchsymModel(model, link=link)
+    def _setup(self, model: Any, link: Link | None, qmc_samples: int, seed: int) -> None:
+        """BoTorch's ``__init__`` with a BoTorch model (ours wrapped) and the latent door."""
+        if not is_botorch_model(model):
+            model = TorchsymModel(model, link=link)
+        AcquisitionFunction.__init__(self, model)  # type: ignore[arg-type]
+        self.latent = as_latent_posterior(model, None if isinstance(model, TorchsymModel) else link)
+        self.qmc_samples, self.seed = qmc_samples, seed
 
     def set_X_pending(self, X_pending: Tensor | None = None) -> None:  # noqa: N802
         """Points whose labels are still to come (``m x d``; ``None`` clears them).
@@ -352,12 +355,9 @@ class qGlobalEntropyReduction(_PendingMixin, AcquisitionFunction):  # noqa: N801
         qmc_samples: int = QMC_SAMPLES,
         seed: int = QMC_SEED,
     ) -> None:
-        model = self._init_common(model, link)
-        super().__init__(model)
-        self.latent = as_latent_posterior(model, None if isinstance(model, TorchsymModel) else link)
+        self._setup(model, link, qmc_samples, seed)
         X_ref = _checked(X_ref, "X_ref", model_dim(self.latent), "reference set")
         self.register_buffer("X_ref", X_ref)
-        self.qmc_samples, self.seed = qmc_samples, seed
         self._closed = GlobalEntropyReduction(self.latent, X_ref, link=_PROBIT)
         self.set_X_pending(X_pending)
 
@@ -404,10 +404,7 @@ class qLocalEntropy(_PendingMixin, AcquisitionFunction):  # noqa: N801 - BoTorch
         qmc_samples: int = QMC_SAMPLES,
         seed: int = QMC_SEED,
     ) -> None:
-        model = self._init_common(model, link)
-        super().__init__(model)
-        self.latent = as_latent_posterior(model, None if isinstance(model, TorchsymModel) else link)
-        self.qmc_samples, self.seed = qmc_samples, seed
+        self._setup(model, link, qmc_samples, seed)
         self._closed = LocalEntropy(self.latent, link=_PROBIT)
         self.set_X_pending(X_pending)
 

@@ -41,20 +41,13 @@ by the probit approximation of :mod:`torchsym.models.link`). Where nothing can b
 which ``SklearnClassifier`` answers with the label counts and a warning), the scores are those
 of the GP prior of the classifier's kernel. Any other classifier is refused.
 
-Batches (``batch_size > 1``), with ``batch_selection="pending"`` (the default of
-:class:`LocalEntropy`; an option of :class:`GlobalEntropyReduction`, whose default is
-``"max"`` for the cost below), are chosen greedily with pending points: pick ``i`` maximises
-the criterion given that the labels of picks ``0 .. i - 1`` are still to come
-(:mod:`torchsym.acquisition.pending`: ``mean_r I(y_c; y_r | y_S)`` for the global criterion,
-``H(y_c | y_S)`` for the local one, averaged over the pending labels ``y_S``; quadrature for
-one pending point, quasi-Monte Carlo for more), so that a batch does not spend queries on
-redundant candidates. Row ``i`` of the utilities is what pick ``i`` was chosen by (NaN at the
-earlier picks); row 0 is the criterion itself (with ``method``).
-For the global criterion the rows after the first are costly: measured at ``N = K = 300``
-(2 shared cores), 0.06 s for row 0, 6 s given one pending point, 50 s given two.
-``batch_selection="max"`` takes the best ``batch_size`` utilities of one scoring instead,
-through scikit-activeml's ``simple_batch`` (as its uncertainty sampling does): row ``i`` is
-row ``i - 1`` with pick ``i - 1`` set to NaN.
+Batches (``batch_size > 1``): ``batch_selection="pending"`` (the default of
+:class:`LocalEntropy`) picks greedily, pick ``i`` maximising the criterion given the labels of
+picks ``0 .. i - 1`` still to come (:mod:`torchsym.acquisition.pending`); row ``i`` of the
+utilities is what pick ``i`` was chosen by. For the global criterion each such row costs about
+100 times a scoring with one pending point and 800 times with two (``N = K = 300``: 0.06 s,
+6 s, 50 s), so its default is ``"max"``: the best ``batch_size`` utilities of one scoring, by
+scikit-activeml's ``simple_batch`` (as its uncertainty sampling does).
 """
 
 from __future__ import annotations
@@ -520,8 +513,8 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
             ``None``: automatic.
         batch_selection: ``"max"`` (default: the best utilities of one scoring, as
             scikit-activeml's own strategies batch) or ``"pending"`` (each pick of a batch given
-            the earlier ones as pending points: exact and diverse, but about 100 times the cost
-            of a scoring per pending point; see the module docstring).
+            the earlier ones as pending points: exact and diverse, but about 100 times a
+            scoring with one pending point and 800 times with two; see the module docstring).
         missing_label: The value of an unlabelled sample's label.
         random_state: Breaks ties and draws the reference subsample (``int``,
             ``RandomState`` or ``None``).
@@ -589,6 +582,11 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
     def _check_params(self) -> None:
         if self.method not in ("closed_form", "adf"):
             raise InputDataError(f"method must be 'closed_form' or 'adf', got {self.method!r}")
+        if self.method == "adf" and self.batch_selection == "pending":
+            raise InputDataError(
+                "method='adf' with batch_selection='pending': the pending rows are exact "
+                "(closed form); use method='closed_form' or batch_selection='max'"
+            )
         if self.n_references is not None:
             check_scalar(self.n_references, "n_references", int, min_val=1)
         if self.chunk_size is not None:

@@ -8,10 +8,11 @@
 ================================================  ===========================================
 model                                             link
 ================================================  ===========================================
-``GPSymbolClassifier``, any ``LatentPosterior``   its ``link`` attribute; ``"probit"`` if it
-                                                  has none (the protocol's definition)
-GPyTorch ``ApproximateGP``                        its ``likelihood`` attribute if any, else
-                                                  ``link=``
+``GPSymbolClassifier``, any ``LatentPosterior``   its ``link`` attribute; if it has none,
+                                                  ``link=``, else ``"probit"`` (the protocol's
+                                                  definition)
+GPyTorch ``ApproximateGP``                        its ``link`` or ``likelihood`` attribute if
+                                                  any, else ``link=``
 GPyTorch ``ExactGP`` (a regression model)         ``link=`` only
 BoTorch ``Model`` (e.g. ``SingleTaskVariationalGP``)  ``model.likelihood``, else ``link=``
 scikit-learn ``GaussianProcessClassifier``        logistic (binary, Laplace posterior)
@@ -31,25 +32,10 @@ from torchsym.errors import UnknownLinkError
 from torchsym.models.base import LatentPosterior
 from torchsym.models.botorch import BoTorchPosterior, is_botorch_model
 from torchsym.models.gpytorch import GPyTorchPosterior
-from torchsym.models.link import Link, check_link, to_probit
+from torchsym.models.link import Link, check_link, resolve_link, to_probit
 from torchsym.models.sklearn import SklearnGPCPosterior, is_sklearn_gpc
 
 __all__ = ["as_latent_posterior", "model_link"]
-
-
-def _resolve(declared: Link | None, link: Link | None, what: str) -> Link:
-    if link is not None:
-        check_link(link)
-        if declared is not None and declared != link:
-            raise UnknownLinkError(f"link={link!r} contradicts {what}, whose link is {declared!r}")
-        return link
-    if declared is None:
-        raise UnknownLinkError(
-            f"the link of {what} is unknown: pass link='probit' (P(y=1) = Phi(f)) or "
-            "link='logistic' (sigmoid(f)), or give the model a BernoulliLikelihood as "
-            "model.likelihood"
-        )
-    return declared
 
 
 def _exact_gp_message(name: str) -> str:
@@ -62,26 +48,26 @@ def _exact_gp_message(name: str) -> str:
 def _adapt(model: Any, link: Link | None) -> tuple[LatentPosterior, Link]:
     name = type(model).__name__
     if hasattr(model, "marginals") and hasattr(model, "cross_covariance"):
-        declared = getattr(model, "link", "probit")
-        if declared is None:  # an adapter that could not tell
-            return model, _resolve(None, link, name)
-        return cast(LatentPosterior, model), _resolve(
-            check_link(declared, f"{name}.link"), link, name
-        )
+        if not hasattr(model, "link"):  # the protocol's definition, unless the caller says
+            return cast(LatentPosterior, model), check_link(link) if link else "probit"
+        declared = model.link  # None: an adapter that could not tell
+        if declared is not None:
+            declared = check_link(declared, f"{name}.link")
+        return cast(LatentPosterior, model), resolve_link(declared, link, name)
     if is_botorch_model(model):
         if link is None and isinstance(model, gpytorch.models.ExactGP):
             raise UnknownLinkError(_exact_gp_message(name))
         post = BoTorchPosterior(model, link)  # refuses a link its likelihood contradicts
-        return post, _resolve(post.link, None, name)
+        return post, resolve_link(post.link, None, name)
     if isinstance(model, gpytorch.models.ExactGP):
         if link is None:
             raise UnknownLinkError(_exact_gp_message(name))
         return GPyTorchPosterior(model, link), check_link(link)
     if isinstance(model, gpytorch.models.GP):
         post = GPyTorchPosterior(model, link)  # refuses a link its likelihood contradicts
-        return post, _resolve(post.link, None, name)
+        return post, resolve_link(post.link, None, name)
     if is_sklearn_gpc(model):
-        return SklearnGPCPosterior(model), _resolve("logistic", link, name)
+        return SklearnGPCPosterior(model), resolve_link("logistic", link, name)
     raise TypeError(
         "model must be a LatentPosterior (marginals, cross_covariance), a GPyTorch or BoTorch "
         f"model, or a fitted scikit-learn GaussianProcessClassifier, got {name}"

@@ -23,9 +23,9 @@ import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-from torchsym.errors import InputDataError, UnknownLinkError
+from torchsym.errors import InputDataError
 from torchsym.models.gpytorch import lazy_cross_block
-from torchsym.models.link import Link, check_link, likelihood_link
+from torchsym.models.link import Link, likelihood_link, resolve_link
 from torchsym.models.posterior import posterior_mvn
 
 __all__ = ["BoTorchPosterior", "is_botorch_model"]
@@ -65,13 +65,9 @@ class BoTorchPosterior(torch.nn.Module):
             )
         self.model = model
         found = likelihood_link(getattr(model, "likelihood", None))
-        if link is not None:
-            check_link(link)
-            if found is not None and found != link:
-                raise UnknownLinkError(
-                    f"link={link!r} contradicts the model's likelihood, which is {found!r}"
-                )
-        self.link: Link | None = link or found
+        self.link: Link | None = (
+            resolve_link(found, link, type(model).__name__) if link is not None else found
+        )
 
     @property
     def dim(self) -> int | None:

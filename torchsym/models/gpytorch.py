@@ -27,8 +27,8 @@ import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-from torchsym.errors import InputDataError, UnknownLinkError
-from torchsym.models.link import Link, check_link, likelihood_link
+from torchsym.errors import InputDataError
+from torchsym.models.link import Link, likelihood_link, resolve_link
 from torchsym.models.posterior import posterior_mvn
 
 __all__ = ["GPyTorchPosterior", "lazy_cross_block"]
@@ -104,13 +104,9 @@ class GPyTorchPosterior(torch.nn.Module):
         super().__init__()
         self.model = model
         found = getattr(model, "link", None) or likelihood_link(getattr(model, "likelihood", None))
-        if link is not None:
-            check_link(link)
-            if found is not None and found != link:
-                raise UnknownLinkError(
-                    f"link={link!r} contradicts {type(model).__name__}, whose link is {found!r}"
-                )
-        self.link: Link | None = link or found
+        self.link: Link | None = (
+            resolve_link(found, link, type(model).__name__) if link is not None else found
+        )
 
     @property
     def dim(self) -> int | None:

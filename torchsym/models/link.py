@@ -17,7 +17,8 @@ Gauss-Hermite quadrature of the logistic integrals):
 * the predictive probability ``E[sigmoid(f)]``, ``f ~ N(m, v)``, is off by at most ``0.0177``
   (the same bound: the error is largest for small ``v``);
 * the predictive entropy (local criterion) by at most ``0.06`` nats, at confident predictions
-  (``|m|`` about 3.5, small ``v``: ``0.971`` against ``0.986``), and by at most ``0.013`` nats
+  (``|m|`` about 3.5, small ``v``: probabilities ``0.971`` against ``0.986``, entropies
+  ``0.133`` against ``0.075`` nats), and by at most ``0.013`` nats
   where the entropy exceeds ``0.5`` nats (the candidates the criterion ranks first);
 * the mutual information of two labels (global criterion) by at most ``0.01`` nats on the
   test's cases (correlations up to 0.99, variances up to 16).
@@ -37,7 +38,7 @@ import torch
 from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
-from torchsym.errors import UnknownLinkError
+from torchsym.errors import InputDataError, UnknownLinkError
 from torchsym.models.base import LatentPosterior, cross_covariance_fn, model_batch_shape, model_dim
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "ProbitScaledPosterior",
     "check_link",
     "likelihood_link",
+    "resolve_link",
     "to_probit",
 ]
 
@@ -72,6 +74,34 @@ def check_link(link: str, where: str = "link") -> Link:
     if link not in LINKS:
         raise UnknownLinkError(f"{where} must be one of {list(LINKS)}, got {link!r}")
     return link  # type: ignore[return-value]
+
+
+def resolve_link(declared: Link | None, link: Link | None, what: str) -> Link:
+    """The link to score with: what the model declares, what the caller says, or an error.
+
+    Args:
+        declared: What the model tells (``None``: it cannot tell).
+        link: What the caller passed (``None``: nothing).
+        what: The model, for the messages.
+
+    Returns:
+        ``link`` if given (and not contradicted), else ``declared``.
+
+    Raises:
+        UnknownLinkError: If neither tells, if ``link`` is not a link, or if the two disagree.
+    """
+    if link is not None:
+        check_link(link)
+        if declared is not None and declared != link:
+            raise UnknownLinkError(f"link={link!r} contradicts {what}, whose link is {declared!r}")
+        return link
+    if declared is None:
+        raise UnknownLinkError(
+            f"the link of {what} is unknown: pass link='probit' (P(y=1) = Phi(f)) or "
+            "link='logistic' (sigmoid(f)), or give the model a BernoulliLikelihood as "
+            "model.likelihood"
+        )
+    return declared
 
 
 def likelihood_link(likelihood: object) -> Link | None:
@@ -117,7 +147,7 @@ class ProbitScaledPosterior(torch.nn.Module):
     def __init__(self, base: LatentPosterior, scale: float = LOGISTIC_PROBIT_SCALE) -> None:
         super().__init__()
         if not scale > 0:
-            raise UnknownLinkError(f"scale must be > 0, got {scale}")
+            raise InputDataError(f"scale must be > 0, got {scale}")
         self.base = base
         self.scale = float(scale)
 

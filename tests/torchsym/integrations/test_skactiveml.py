@@ -464,3 +464,11 @@ def test_bad_input_is_refused():
 def test_batch_defaults_are_the_cheap_one_for_global_and_pending_for_local():
     assert GlobalEntropyReduction().batch_selection == "max"  # "pending" costs ~100x per row
     assert LocalEntropy().batch_selection == "pending"
+
+
+def test_adf_with_pending_batches_is_refused_naming_both():
+    X, _, y = pool(12)
+    clf = our_classifier().fit(X, y)
+    qs = GlobalEntropyReduction(method="adf", batch_selection="pending")
+    with pytest.raises(InputDataError, match="method='adf' with batch_selection='pending'"):
+        qs.query(X, y, clf, fit_clf=False, batch_size=2)

@@ -14,7 +14,7 @@ from torch.testing import assert_close
 from tests.torchsym.classifiers import fitted_classifier
 from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy
 from torchsym.acquisition.entropy import binary_entropy, probit_mutual_information
-from torchsym.errors import UnknownLinkError
+from torchsym.errors import InputDataError, UnknownLinkError
 from torchsym.models import LOGISTIC_PROBIT_SCALE, ProbitScaledPosterior, as_latent_posterior
 from torchsym.models.link import check_link, likelihood_link, to_probit
 from torchsym.testing import random_indexed_gaussian
@@ -107,7 +107,7 @@ def test_probit_scaled_posterior_scales_means_and_covariances():
     assert_close(post.cross_covariance_with(X[:3])(X), 0.25 * base.cross_covariance(X, X[:3]))
     assert_close(post.posterior(X).covariance_matrix, 0.25 * base.posterior(X).covariance_matrix)
     assert post.batch_shape == (2,) and post.link == "probit"
-    with pytest.raises(UnknownLinkError, match="scale must be > 0"):
+    with pytest.raises(InputDataError, match="scale must be > 0"):
         ProbitScaledPosterior(base, 0.0)
 
 
