@@ -85,3 +85,20 @@ def test_lazy_cross_covariance_never_builds_the_joint_matrix():
     with torch.no_grad():
         want = gp(torch.cat([X1, X2])).covariance_matrix[:300, 300:]
     assert_close(cov, want)
+
+
+def test_a_posterior_that_says_nothing_of_its_link_takes_the_callers():
+    mock = random_indexed_gaussian(4)  # no link attribute: probit unless told
+    assert not hasattr(mock, "link")
+    scaled = as_latent_posterior(mock, link="logistic")
+    assert isinstance(scaled, ProbitScaledPosterior) and scaled.base is mock
+    assert as_latent_posterior(mock, link="probit") is mock
+
+
+def test_random_scores_take_a_model_whose_link_is_unknown():
+    from torchsym.acquisition import RandomScore
+
+    torch.manual_seed(2)
+    gp = _PlainGP(torch.rand(6, 2, dtype=F64)).double().eval()  # no likelihood, no link
+    g = torch.Generator().manual_seed(0)
+    assert RandomScore(gp, g)(torch.rand(5, 2, dtype=F64)).shape == (5,)
