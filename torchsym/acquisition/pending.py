@@ -57,8 +57,9 @@ H(table(s))]``. The expectation over ``xi`` is done by quadrature, exact in ``(c
 
 Shapes (``docs/index.md``): candidates ``batch x N x d``, pending ``m x d`` (or
 ``batch x m x d``), references ``K x d`` (or ``batch x K x d``); scores ``batch x N``, nats.
-Memory is bounded by chunking candidates and references, ``batch * N_c * K_c * Q`` at most
-about ``2**18``.
+Memory: the pair work is chunked over candidates and references, ``batch * N_c * K_c * Q`` at
+most about ``2**18`` elements; the per-point values at the nodes (``batch x N x Q`` and
+``batch x K x Q``) are held whole.
 
 Example:
     >>> import torch
