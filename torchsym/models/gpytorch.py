@@ -116,9 +116,25 @@ class GPyTorchPosterior(torch.nn.Module):
 
     @property
     def batch_shape(self) -> torch.Size:
-        """The model's batch shape, where it reveals it (else ``()``)."""
+        """The model's batch shape, where it reveals it (else ``()``).
+
+        The broadcast of what its parts say: the inducing points (or training inputs), the
+        variational distribution, the mean and the kernel, so that shared inducing points with
+        a batched variational distribution read as batched.
+        """
         X = self._inputs()
-        return torch.Size(()) if X is None else X.shape[:-2]
+        shapes = [torch.Size(()) if X is None else X.shape[:-2]]
+        strategy = getattr(self.model, "variational_strategy", None)
+        parts = (
+            getattr(strategy, "_variational_distribution", None),
+            getattr(self.model, "mean_module", None),
+            getattr(self.model, "covar_module", None),
+        )
+        for part in parts:
+            shape = getattr(part, "batch_shape", None)
+            if isinstance(shape, torch.Size):
+                shapes.append(shape)
+        return torch.broadcast_shapes(*shapes)
 
     def _inputs(self) -> Tensor | None:
         strategy = getattr(self.model, "variational_strategy", None)

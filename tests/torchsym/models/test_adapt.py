@@ -102,3 +102,33 @@ def test_random_scores_take_a_model_whose_link_is_unknown():
     gp = _PlainGP(torch.rand(6, 2, dtype=F64)).double().eval()  # no likelihood, no link
     g = torch.Generator().manual_seed(0)
     assert RandomScore(gp, g)(torch.rand(5, 2, dtype=F64)).shape == (5,)
+
+
+def test_shared_inducing_points_with_a_batched_variational_distribution_read_as_batched():
+    """Batched t-inputs of such a model are scored per member, not flattened as unbatched."""
+
+    class SharedZ(gpytorch.models.ApproximateGP):
+        def __init__(self, Z):
+            dist = gpytorch.variational.CholeskyVariationalDistribution(
+                Z.shape[-2], batch_shape=torch.Size([2])
+            )
+            super().__init__(gpytorch.variational.VariationalStrategy(self, Z, dist))
+            self.mean_module = gpytorch.means.ZeroMean()
+            self.covar_module = gpytorch.kernels.RBFKernel()
+
+        def forward(self, x):
+            return gpytorch.distributions.MultivariateNormal(
+                self.mean_module(x), self.covar_module(x)
+            )
+
+    torch.manual_seed(3)
+    gp = SharedZ(torch.rand(5, 2, dtype=F64)).double().eval()
+    with torch.no_grad():
+        gp.variational_strategy._variational_distribution.variational_mean.normal_()
+    post = GPyTorchPosterior(gp, link="probit")
+    assert post.batch_shape == (2,)
+    X, ref = torch.rand(2, 7, 2, dtype=F64), torch.rand(4, 2, dtype=F64)
+    s = GlobalEntropyReduction(gp, ref, link="probit")(X)
+    assert s.shape == (2, 7)
+    # the same as scoring through an object that says nothing of its batch (never flattened)
+    assert_close(s, GlobalEntropyReduction(MinimalPosterior(post), ref)(X))
