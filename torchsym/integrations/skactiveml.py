@@ -415,17 +415,44 @@ class _LatentQueryStrategy(SingleAnnotatorPoolQueryStrategy):
     def _check_params(self) -> None:
         """Check the parameters of ``__init__`` (scikit-learn checks them at use, not there)."""
 
-    def _query(
+    def query(
         self,
         X: Any,
         y: Any,
         clf: Any,
-        fit_clf: bool,
-        sample_weight: Any,
-        candidates: Any,
-        batch_size: int,
-        return_utilities: bool,
+        fit_clf: bool = True,
+        sample_weight: Any = None,
+        candidates: Any = None,
+        batch_size: int = 1,
+        return_utilities: bool = False,
     ) -> Any:
+        """Determine for which candidate samples labels are to be queried.
+
+        Args:
+            X: Training samples, labelled and unlabelled, ``n_samples x n_features``.
+            y: Their labels, ``n_samples`` (``missing_label`` where unlabelled).
+            clf: A :class:`GPSymbolSkClassifier`, or a scikit-activeml ``SklearnClassifier``
+                wrapping a binary ``GaussianProcessClassifier``.
+            fit_clf: Fit (a clone of) ``clf`` on ``X``, ``y`` and ``sample_weight`` first;
+                ``False``: ``clf`` is fitted already.
+            sample_weight: Weights of the samples in ``X``, passed to ``clf.fit``.
+            candidates: ``None`` (the unlabelled samples of ``X``), ``n_candidates`` indices
+                into ``X``, or ``n_candidates x n_features`` samples of their own.
+            batch_size: Samples to choose.
+            return_utilities: Also return the utilities.
+
+        Returns:
+            ``query_indices`` (``batch_size``; into ``X``, or into ``candidates`` when it holds
+            samples), and with ``return_utilities`` the ``utilities`` (``batch_size x
+            n_samples``, NaN where a sample is no candidate, or ``batch_size x n_candidates``
+            for candidate samples), in nats.
+
+        Raises:
+            TypeError: If ``clf`` is no ``SkactivemlClassifier`` or ``fit_clf`` no ``bool``
+                (scikit-activeml's checks).
+            ValueError: For inputs scikit-activeml refuses, or a classifier or parameter
+                torchsym refuses (``InputDataError``).
+        """
         X, y, candidates, batch_size, return_utilities = self._validate_data(
             X, y, candidates, batch_size, return_utilities, reset=True
         )
@@ -537,48 +564,6 @@ class GlobalEntropyReduction(_LatentQueryStrategy):
         self.chunk_size = chunk_size
         self.batch_selection = batch_selection
 
-    def query(
-        self,
-        X: Any,
-        y: Any,
-        clf: Any,
-        fit_clf: bool = True,
-        sample_weight: Any = None,
-        candidates: Any = None,
-        batch_size: int = 1,
-        return_utilities: bool = False,
-    ) -> Any:
-        """Determine for which candidate samples labels are to be queried.
-
-        Args:
-            X: Training samples, labelled and unlabelled, ``n_samples x n_features``.
-            y: Their labels, ``n_samples`` (``missing_label`` where unlabelled).
-            clf: A :class:`GPSymbolSkClassifier`, or a scikit-activeml ``SklearnClassifier``
-                wrapping a binary ``GaussianProcessClassifier``.
-            fit_clf: Fit (a clone of) ``clf`` on ``X``, ``y`` and ``sample_weight`` first;
-                ``False``: ``clf`` is fitted already.
-            sample_weight: Weights of the samples in ``X``, passed to ``clf.fit``.
-            candidates: ``None`` (the unlabelled samples of ``X``), ``n_candidates`` indices
-                into ``X``, or ``n_candidates x n_features`` samples of their own.
-            batch_size: Samples to choose.
-            return_utilities: Also return the utilities.
-
-        Returns:
-            ``query_indices`` (``batch_size``; into ``X``, or into ``candidates`` when it holds
-            samples), and with ``return_utilities`` the ``utilities`` (``batch_size x
-            n_samples``, NaN where a sample is no candidate, or ``batch_size x n_candidates``
-            for candidate samples), in nats.
-
-        Raises:
-            TypeError: If ``clf`` is no ``SkactivemlClassifier`` or ``fit_clf`` no ``bool``
-                (scikit-activeml's checks).
-            ValueError: For inputs scikit-activeml refuses, or a classifier or parameter
-                torchsym refuses (``InputDataError``).
-        """
-        return self._query(
-            X, y, clf, fit_clf, sample_weight, candidates, batch_size, return_utilities
-        )
-
     def _check_params(self) -> None:
         if self.method not in ("closed_form", "adf"):
             raise InputDataError(f"method must be 'closed_form' or 'adf', got {self.method!r}")
@@ -642,48 +627,6 @@ class LocalEntropy(_LatentQueryStrategy):
     ) -> None:
         super().__init__(missing_label=missing_label, random_state=random_state)
         self.batch_selection = batch_selection
-
-    def query(
-        self,
-        X: Any,
-        y: Any,
-        clf: Any,
-        fit_clf: bool = True,
-        sample_weight: Any = None,
-        candidates: Any = None,
-        batch_size: int = 1,
-        return_utilities: bool = False,
-    ) -> Any:
-        """Determine for which candidate samples labels are to be queried.
-
-        Args:
-            X: Training samples, labelled and unlabelled, ``n_samples x n_features``.
-            y: Their labels, ``n_samples`` (``missing_label`` where unlabelled).
-            clf: A :class:`GPSymbolSkClassifier`, or a scikit-activeml ``SklearnClassifier``
-                wrapping a binary ``GaussianProcessClassifier``.
-            fit_clf: Fit (a clone of) ``clf`` on ``X``, ``y`` and ``sample_weight`` first;
-                ``False``: ``clf`` is fitted already.
-            sample_weight: Weights of the samples in ``X``, passed to ``clf.fit``.
-            candidates: ``None`` (the unlabelled samples of ``X``), ``n_candidates`` indices
-                into ``X``, or ``n_candidates x n_features`` samples of their own.
-            batch_size: Samples to choose.
-            return_utilities: Also return the utilities.
-
-        Returns:
-            ``query_indices`` (``batch_size``; into ``X``, or into ``candidates`` when it holds
-            samples), and with ``return_utilities`` the ``utilities`` (``batch_size x
-            n_samples``, NaN where a sample is no candidate, or ``batch_size x n_candidates``
-            for candidate samples), in nats.
-
-        Raises:
-            TypeError: If ``clf`` is no ``SkactivemlClassifier`` or ``fit_clf`` no ``bool``
-                (scikit-activeml's checks).
-            ValueError: For inputs scikit-activeml refuses, or a classifier or parameter
-                torchsym refuses (``InputDataError``).
-        """
-        return self._query(
-            X, y, clf, fit_clf, sample_weight, candidates, batch_size, return_utilities
-        )
 
     def _scorer(
         self, model: LatentPosterior, X: np.ndarray
