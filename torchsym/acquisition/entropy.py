@@ -102,7 +102,7 @@ from torchsym.acquisition.bvn import (
     hermite_functions,
 )
 from torchsym.errors import InputDataError
-from torchsym.models.base import LatentPosterior, cross_covariance_fn, model_batch_shape
+from torchsym.models.base import LatentPosterior, cross_covariance_fn, reveals_unbatched
 from torchsym.models.link import Link
 
 __all__ = [
@@ -240,12 +240,8 @@ def probit_mutual_information(
 
 
 def _flattens(X: Tensor, model: LatentPosterior) -> bool:
-    """Whether batched inputs of a model that says it is unbatched are scored as one flat set.
-
-    Only a model that reveals ``batch_shape == ()`` is flattened: one that does not say may be
-    batched (e.g. :class:`~torchsym.testing.MinimalPosterior` around a batched classifier).
-    """
-    return X.dim() > 2 and hasattr(model, "batch_shape") and len(model_batch_shape(model)) == 0
+    """Whether batched inputs of a model that says it is unbatched are scored as one flat set."""
+    return X.dim() > 2 and reveals_unbatched(model)
 
 
 def _adf_reduction(

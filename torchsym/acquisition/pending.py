@@ -86,7 +86,12 @@ from torchsym.acquisition.base import check_inputs
 from torchsym.acquisition.bvn import bvn_delta, gauss_legendre_01
 from torchsym.errors import InputDataError
 from torchsym.models.adapt import as_latent_posterior
-from torchsym.models.base import LatentPosterior, cross_covariance_fn, model_batch_shape, model_dim
+from torchsym.models.base import (
+    LatentPosterior,
+    cross_covariance_fn,
+    model_dim,
+    reveals_unbatched,
+)
 from torchsym.models.link import Link
 from torchsym.models.posterior import safe_cholesky
 
@@ -360,11 +365,7 @@ def _check_pending(X_pending: Tensor | None, d: int | None) -> Tensor | None:
 
 def _flat(post: LatentPosterior, *sets: Tensor | None) -> bool:
     """Whether candidates' batch dims can be flattened: unbatched model, 2-D other sets."""
-    return (
-        hasattr(post, "batch_shape")
-        and len(model_batch_shape(post)) == 0
-        and all(s is None or s.dim() == 2 for s in sets)
-    )
+    return reveals_unbatched(post) and all(s is None or s.dim() == 2 for s in sets)
 
 
 def pending_scores(

@@ -77,6 +77,7 @@ from torchsym.models.base import (
     cross_covariance_fn,
     model_batch_shape,
     model_dim,
+    reveals_unbatched,
 )
 from torchsym.models.botorch import is_botorch_model
 from torchsym.models.link import Link
@@ -299,7 +300,7 @@ class _PendingMixin:
 
     def _value(self, X: Tensor, X_ref: Tensor | None, closed: torch.nn.Module) -> Tensor:
         latent, Xp = self.latent, self.X_pending
-        unbatched = len(model_batch_shape(latent)) == 0
+        unbatched = reveals_unbatched(latent)
         flat_ok = unbatched and (X_ref is None or X_ref.dim() == 2)
         if X.shape[-2] == 1 and flat_ok and (Xp is None or Xp.dim() == 2):
             pool = X.reshape(-1, X.shape[-1])  # q = 1: the t-batches are one pool

@@ -43,6 +43,7 @@ __all__ = [
     "cross_covariance_fn",
     "model_batch_shape",
     "model_dim",
+    "reveals_unbatched",
 ]
 
 
@@ -110,6 +111,15 @@ def model_batch_shape(model: object) -> torch.Size:
         return torch.Size(getattr(model, "batch_shape", ()))
     except RuntimeError:  # e.g. an unfitted classifier (NotFittedError is a RuntimeError)
         return torch.Size(())
+
+
+def reveals_unbatched(model: object) -> bool:
+    """Whether a model says its batch shape is ``()`` (so batched inputs may be flattened).
+
+    One that does not say may be batched (e.g. :class:`~torchsym.testing.MinimalPosterior`
+    around a batched classifier): its inputs' batch dimensions are left as they are.
+    """
+    return hasattr(model, "batch_shape") and len(model_batch_shape(model)) == 0
 
 
 def cross_covariance_fn(model: LatentPosterior, X2: Tensor) -> Callable[[Tensor], Tensor]:
