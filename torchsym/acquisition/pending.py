@@ -89,6 +89,7 @@ from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import (
     LatentPosterior,
     cross_covariance_fn,
+    joint_moments,
     model_dim,
     reveals_unbatched,
 )
@@ -427,9 +428,7 @@ def pending_scores(
         mean_s = mean_c.new_zeros(0)
         cov_ss, cov_cs = mean_c.new_zeros(0, 0), mean_c.new_zeros(*mean_c.shape, 0)
     else:
-        mean_s, var_s = post.marginals(Xp)  # batch x m
-        cov_ss = post.cross_covariance(Xp, Xp).clone()  # batch x m x m
-        cov_ss.diagonal(dim1=-2, dim2=-1).copy_(var_s.expand(cov_ss.shape[:-1]))
+        mean_s, cov_ss = joint_moments(post, Xp)  # batch x m, batch x m x m
         cov_cs = post.cross_covariance(X, Xp)  # batch x N x m
     if X_ref is None:
         return conditional_scores(

@@ -75,6 +75,7 @@ from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import (
     LatentPosterior,
     cross_covariance_fn,
+    joint_moments,
     model_batch_shape,
     model_dim,
     reveals_unbatched,
@@ -266,9 +267,8 @@ class _PendingMixin:
         else:
             A = X
         m0 = A.shape[-2] - X.shape[-2]
-        mean_a, var_a = latent.marginals(A)  # b x (m + q)
-        cov_aa = latent.cross_covariance(A, A).clone()
-        cov_aa.diagonal(dim1=-2, dim2=-1).copy_(var_a.expand(cov_aa.shape[:-1]))
+        mean_a, cov_aa = joint_moments(latent, A)  # b x (m + q), b x (m + q) x (m + q)
+        var_a = cov_aa.diagonal(dim1=-2, dim2=-1)  # the marginal variances
         if X_ref is not None:
             mean_r, var_r = latent.marginals(X_ref)  # K (or batch x K)
             cov_ar = cross_covariance_fn(latent, X_ref)(A)  # b x (m + q) x K

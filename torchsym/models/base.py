@@ -41,6 +41,7 @@ __all__ = [
     "check_features",
     "check_labels",
     "cross_covariance_fn",
+    "joint_moments",
     "model_batch_shape",
     "model_dim",
     "reveals_unbatched",
@@ -111,6 +112,22 @@ def model_batch_shape(model: object) -> torch.Size:
         return torch.Size(getattr(model, "batch_shape", ()))
     except RuntimeError:  # e.g. an unfitted classifier (NotFittedError is a RuntimeError)
         return torch.Size(())
+
+
+def joint_moments(model: LatentPosterior, X: Tensor) -> tuple[Tensor, Tensor]:
+    """Mean and covariance of ``f(X)``, the model's own marginal variances on the diagonal.
+
+    Args:
+        model: The posterior.
+        X: Inputs, ``batch x N x d`` (or ``N x d``).
+
+    Returns:
+        ``(mean, covariance)``: ``batch x N`` and ``batch x N x N`` (a new tensor).
+    """
+    mean, var = model.marginals(X)
+    cov = model.cross_covariance(X, X).clone()
+    cov.diagonal(dim1=-2, dim2=-1).copy_(var.expand(cov.shape[:-1]))
+    return mean, cov
 
 
 def reveals_unbatched(model: object) -> bool:
