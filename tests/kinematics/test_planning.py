@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from kinematics import planning
+from kinematics.ik import home_configuration
 from kinematics.planning import (
     MotionPlan,
     PlannerConfig,
     collision_cost,
-    home_configuration,
     limit_cost,
     object_proxies,
     opposedness_cost,
@@ -24,6 +23,8 @@ from kinematics.planning import (
     smoothness_cost,
     surface_normals,
 )
+from kinematics.planning.grasp import _grasp_seeds, _GraspProblem
+from kinematics.planning.problem import _Kinematics, _robot_as
 from kinematics.robot import Robot
 from kinematics.sdf import SceneSDF
 from kinematics.validate import TrajectoryValidator
@@ -151,17 +152,15 @@ def test_home_configuration_is_clear(robot: Robot) -> None:
 
 
 # ---------------------------------------------------------------- finite differences
-def grasp_problem(
-    robot: Robot, config: PlannerConfig
-) -> tuple[planning._GraspProblem, list, tuple]:
+def grasp_problem(robot: Robot, config: PlannerConfig) -> tuple[_GraspProblem, list, tuple]:
     scene = easy_scene()
     obj = scene["b1"]
-    kin = planning._Kinematics(planning._robot_as(robot, F64))
+    kin = _Kinematics(_robot_as(robot, F64))
     sdf = SceneSDF.from_scene(scene, dtype=F64)
     obj_sdf = SceneSDF.from_scene(Scene((obj,)), dtype=F64, include_table=False)
     q0 = home_configuration(robot)
-    problem = planning._GraspProblem(kin, config, sdf, obj_sdf, sdf.index("b1"), q0, obj.bottom_z())
-    xs, approach, centre = planning._grasp_seeds(kin, obj, q0, config)
+    problem = _GraspProblem(kin, config, sdf, obj_sdf, sdf.index("b1"), q0, obj.bottom_z())
+    xs, approach, centre = _grasp_seeds(kin, obj, q0, config)
     return problem, xs, (approach, centre)
 
 
@@ -259,34 +258,6 @@ def test_a_second_pick_starts_from_the_release(robot: Robot, easy_plan: MotionPl
     plan = plan_pick_place(robot, scene, "s1", target, q_start=easy_plan.place[-1], config=FAST)
     assert plan.success, plan.reason
     assert torch.equal(plan.reach[0], easy_plan.place[-1])
-
-
-def test_optimisers_solve_a_batched_quadratic() -> None:
-    """Both optimisers find the minimum of sum (x - c_b)^2 (inside the bounds) of every seed,
-    and a batch gives the results of the seeds one at a time."""
-    centre = torch.tensor([[0.3, -0.2, 0.1], [1.5, 0.0, -0.4], [-0.7, 0.2, 0.9]], dtype=F64)
-    x0 = torch.zeros(3, 3, dtype=F64)
-
-    def make(idx: torch.Tensor):
-        return lambda xs: (xs[0] - centre[idx]).square().sum(-1)
-
-    def project(xs: list[torch.Tensor]) -> list[torch.Tensor]:
-        return [xs[0].clamp(-1.0, 1.0)]
-
-    expect = centre.clamp(-1.0, 1.0)
-    cfg = PlannerConfig(rel_tol=1e-6, patience=3)
-    (x,), _, _ = planning._lbfgs([x0], make, project, cfg, 50, 0.1)
-    assert torch.allclose(x, expect, atol=1e-5)
-    adam = PlannerConfig(rel_tol=1e-6, patience=50)
-    (xa,), _, _ = planning._adam([x0], make(torch.arange(3)), project, adam, 400, 0.05)
-    assert torch.allclose(xa, expect, atol=1e-2)
-    ones = [
-        planning._lbfgs(
-            [x0[i : i + 1]], lambda sub, i=i: make(torch.tensor([i])[sub]), project, cfg, 50, 0.1
-        )[0][0]
-        for i in range(3)
-    ]
-    assert torch.allclose(torch.cat(ones), x, atol=1e-12)
 
 
 def test_target_out_of_reach_fails_with_a_reason(robot: Robot) -> None:

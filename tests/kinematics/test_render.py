@@ -3,7 +3,7 @@ import pytest
 import torch
 from matplotlib.image import imread
 
-from kinematics.planning import home_configuration
+from kinematics.ik import home_configuration
 from kinematics.render import render_robot, robot_meshes
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball

@@ -1,0 +1,152 @@
+"""What the grasp and the place problems share: the robot as the planner sees it, layouts.
+
+- :class:`_Kinematics`: one FK pass giving the moving sphere proxies, the fingertips and the
+  palm of configurations ``N x dof``; :func:`_forward` for ``B x C x dof`` (seeds x
+  configurations); :func:`_robot_as`: the robot in the optimisation's dtype (a cached copy);
+- :class:`_Layout`: where the special configurations (pregrasp, approach start, closed hand,
+  lift) are in a batch of configurations, and the clearance margins of every configuration,
+  sphere and body (``_IGNORE``: a pair that is not costed);
+- picking the ``B`` best of a ranking of seeds (:func:`_pick`, :func:`_first_occurrence`), the
+  check of a start configuration (:func:`_check_q`) and the validator of a scene.
+
+Nothing here is public: the names are the planning package's own, shared by
+:mod:`~kinematics.planning.grasp`, :mod:`~kinematics.planning.place` and
+:mod:`~kinematics.planning.pick_place`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import weakref
+
+import torch
+from torch import Tensor
+
+from kinematics.robot import Robot
+from kinematics.validate import TrajectoryValidator
+from scenegen.scene import Scene
+
+__all__: list[str] = []
+
+_IGNORE = -1.0  # a margin below any signed distance that occurs: the pair is not costed
+
+_COPIES: weakref.WeakKeyDictionary[Robot, dict[torch.dtype, Robot]] = weakref.WeakKeyDictionary()
+
+
+def _robot_as(robot: Robot, dtype: torch.dtype) -> Robot:
+    """The robot with another dtype on the CPU (a cached copy; ``robot`` is not changed)."""
+    if robot.dtype == dtype and robot.device.type == "cpu":
+        return robot
+    copies = _COPIES.setdefault(robot, {})
+    if dtype not in copies:
+        copies[dtype] = copy.deepcopy(robot).to(dtype=dtype, device="cpu")
+    return copies[dtype]
+
+
+class _Kinematics:
+    """One FK pass giving the moving sphere proxies, the fingertips and the palm."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        dt = robot.dtype
+        # spheres that no joint moves (the pedestal) are left to the validator
+        g = torch.Generator().manual_seed(0)
+        probe = robot.sample_configurations(4, generator=g)
+        with torch.no_grad():
+            c = robot.sphere_centres(probe)
+        moving = (c - c[:1]).norm(dim=-1).amax(0) > 1e-6
+        idx = torch.nonzero(moving).flatten()
+        self.local = robot.sphere_local_centres[idx]
+        self.links = robot.sphere_links[idx]
+        self.radii = robot.sphere_radii[idx]
+        self.hand = robot.sphere_is_hand[idx]
+        tip_links = [robot.link_index(n) for n in robot.fingertip_names]
+        self.tip_links = torch.tensor(tip_links, dtype=torch.long)
+        self.tip_sphere = torch.isin(self.links, self.tip_links)
+        self.tip_radii = robot.fingertip_radii.to(dt)
+        self.palm = robot.link_index(robot.palm_name)
+        self.arm = robot.arm_dof
+        self.dof = robot.dof
+        self.lower = robot.lower
+        self.upper = robot.upper
+
+    def __call__(self, q: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Kinematics of a batch of configurations.
+
+        Args:
+            q: Configurations, ``N x dof``.
+
+        Returns:
+            Moving sphere centres ``N x S x 3``, fingertips ``N x F x 3``, palm ``N x 4 x 4``.
+        """
+        poses = self.robot.forward(q)  # N x L x 4 x 4
+        ps = poses[:, self.links]  # N x S x 4 x 4
+        centres = (ps[..., :3, :3] * self.local[None, :, None, :]).sum(-1) + ps[..., :3, 3]
+        tips = poses[:, self.tip_links, :3, 3]
+        return centres, tips, poses[:, self.palm]
+
+
+def _forward(kin: _Kinematics, allq: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Forward kinematics of configurations ``B x C x dof`` (seeds x waypoints).
+
+    Returns sphere centres ``B x C x S x 3``, fingertips ``B x C x F x 3`` and palm poses
+    ``B x C x 4 x 4``.
+    """
+    B, C = allq.shape[:2]
+    centres, tips, palm = kin(allq.reshape(B * C, -1))
+    return centres.reshape(B, C, -1, 3), tips.reshape(B, C, -1, 3), palm.reshape(B, C, 4, 4)
+
+
+@dataclasses.dataclass
+class _Layout:
+    """Where the special configurations are in a batch of configurations, and the margins.
+
+    Attributes:
+        pre: Index of the pregrasp (or release).
+        back: Index of the approach start (or of the configuration above the release).
+        closed: Index of the closed hand (grasp only).
+        lift: Index of the configuration after the lift (place only).
+        margins: Clearance per configuration, sphere and body, ``C x S x M``.
+        held_margins: Clearance per configuration, held point and body, ``C x P x M`` (place).
+        arm_margins: Clearance per configuration and arm sphere from the held object (place).
+    """
+
+    pre: int
+    back: int
+    margins: Tensor
+    closed: int = -1
+    lift: int = -1
+    held_margins: Tensor | None = None
+    arm_margins: Tensor | None = None
+
+
+def _first_occurrence(order: Tensor) -> list[int]:
+    """Positions of the first occurrence of each value in ``order``."""
+    seen: set[int] = set()
+    out = []
+    for i, v in enumerate(order.tolist()):
+        if v not in seen:
+            seen.add(v)
+            out.append(i)
+    return out
+
+
+def _pick(order: Tensor, n: int) -> Tensor:
+    """The first ``n`` of a ranking, repeated if it is shorter."""
+    order = order[:n]
+    if len(order) < n:
+        order = order.repeat(math.ceil(n / len(order)))[:n]
+    return order
+
+
+def _check_q(robot: Robot, q: Tensor, name: str = "q_start") -> Tensor:
+    if not isinstance(q, Tensor) or q.shape != (robot.dof,):
+        shape = tuple(q.shape) if isinstance(q, Tensor) else type(q).__name__
+        raise ValueError(f"{name} must be a tensor of shape ({robot.dof},), got {shape}")
+    return q.detach().to(device="cpu", dtype=torch.float64)
+
+
+def _validator(robot64: Robot, scene: Scene) -> TrajectoryValidator:
+    return TrajectoryValidator(robot64, scene)
