@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from kinematics import Robot
-from kinematics.execution import NoiseModel, build
+from kinematics.build import build
+from kinematics.execution import NoiseModel
 from kinematics.planning import plan_pick_place
 from kinematics.render import render_robot
 from scenegen.poses import pose_matrix

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_less
 
-from kinematics.execution import BuildConfig, NoiseModel, build
+from kinematics.build import BuildConfig, build
+from kinematics.execution import NoiseModel
 from kinematics.planning import PlannerConfig
 from kinematics.validate import TrajectoryValidator
 from scenegen.collision import penetrations

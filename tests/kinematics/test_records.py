@@ -4,7 +4,8 @@ import dataclasses
 
 import pytest
 
-from kinematics.execution import BuildConfig, BuildResult, ExecutionRecord, NoiseModel, Operation
+from kinematics.build import BuildConfig, BuildResult, Operation
+from kinematics.execution import ExecutionRecord, NoiseModel
 from kinematics.planning import CostWeights, GraspResult, MotionPlan, PlaceResult, PlannerConfig
 from kinematics.robot import CollisionPrimitive
 from kinematics.validate import Collision, Validation

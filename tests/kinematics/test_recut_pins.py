@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 import torch
 
-from kinematics.execution import BuildConfig, NoiseModel, build
+from kinematics.build import BuildConfig, build
+from kinematics.execution import NoiseModel
 from kinematics.planning import MotionPlan, PlannerConfig, plan_pick_place
 from kinematics.robot import Robot
 from scenegen.poses import pose_matrix

@@ -9,7 +9,7 @@ the learner adds the *sensed* features with that label.
 Each question of a :class:`~torchsym.active.learner.Learner` over a :class:`RobotSource`: sample
 fresh candidate re-arrangements of the objects on the table (the symbol's sampler with
 ``objects=``), score them, let the robot build the best one
-(:func:`kinematics.execution.build`), ask the teacher about the built scene, learn the sensed
+(:func:`kinematics.build.build`), ask the teacher about the built scene, learn the sensed
 features. The built scene is where the next build starts, answered or skipped.
 
 A build can be replayed without the robot (:meth:`RobotSource.replay`, for resuming a
@@ -70,7 +70,7 @@ FLAT_COSINE = math.cos(math.radians(5.0))
 
 
 class BuildResult(Protocol):
-    """What a builder returns (:class:`kinematics.execution.BuildResult`)."""
+    """What a builder returns (:class:`kinematics.build.BuildResult`)."""
 
     built: Scene
     sensed: Scene
@@ -116,7 +116,7 @@ class RobotSource:
         noise: The execution and perception noise (default ``kinematics.execution``'s).
         seed: Seed of the candidate draws, the references and the noise.
         builder: ``build(robot, scene, target_scene, noise=, rng=) -> BuildResult``
-            (default :func:`kinematics.execution.build`).
+            (default :func:`kinematics.build.build`).
         keep_faces: Offer only re-arrangements that one pick-and-place per object can build:
             every object (but balls) rests flat on the same face as now, turned about the
             vertical only. Turning a box or cylinder onto another face needs a regrasp, which
@@ -151,7 +151,7 @@ class RobotSource:
             raise InputDataError("RobotSource: the start scene has no query (the situation)")
         if robot is None or builder is None:
             from kinematics import Robot
-            from kinematics.execution import build
+            from kinematics.build import build
 
             robot = Robot.default() if robot is None else robot
             builder = build if builder is None else builder

@@ -104,7 +104,7 @@ def run_robot_experiment(
         candidates: Candidate re-arrangements per query.
         seed: Base seed (run ``r`` uses ``seed + r``).
         robot: The robot (default ``kinematics.Robot.default()``).
-        builder: Replaces :func:`kinematics.execution.build` (tests).
+        builder: Replaces :func:`kinematics.build.build` (tests).
         progress: Called with ``(symbol, strategy, query)`` after each query.
         keep_faces: Candidates keep every object's resting face
             (:class:`~torchsym.active.RobotSource`).

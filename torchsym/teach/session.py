@@ -28,7 +28,7 @@ phase; its no's and skips are kept too), then the learner asks.
 
 With the robot (``robot=True``, a :class:`~torchsym.active.RobotSource`), each question is
 a scene the robot *built*: it samples re-arrangements of the objects on the table, scores them,
-builds the best (planning and noisy execution, :func:`kinematics.execution.build`), and asks
+builds the best (planning and noisy execution, :func:`kinematics.build.build`), and asks
 about what was built; the learner adds the *sensed* features with the answer. A skipped build
 still leaves the table as built. The record of a build keeps the planned, built and sensed
 scenes, the build's figures and the noise generator's state after it, so resuming replays a
@@ -288,7 +288,7 @@ class TeachingSession:
         clock: Time source (Unix seconds), for tests.
         robot: The robot of a robot session (default ``kinematics.Robot.default()``).
         builder: Builds a robot question: ``build(robot, scene, target_scene, noise=,
-            rng=) -> BuildResult`` (default :func:`kinematics.execution.build`; tests pass a
+            rng=) -> BuildResult`` (default :func:`kinematics.build.build`; tests pass a
             fake). Not called when resuming: recorded builds are replayed.
 
     Raises:
