@@ -20,7 +20,8 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from numpy.typing import NDArray
 from torch import Tensor
 
-from kinematics.robot import CollisionPrimitive, Robot
+from kinematics.robot import Robot
+from kinematics.urdf import CollisionPrimitive
 from scenegen.render import render_scene
 from scenegen.scene import Scene
 

@@ -4,6 +4,7 @@
 fingers) built by pytorch-kinematics. Its joint vector is the arm joints followed by the hand
 joints, in the order given when it was loaded; URDF ``<mimic>`` joints (the shared knuckle of the
 shipped hand) are not part of it but follow their master joint, ``q_mimic = m * q_master + c``.
+The URDF is read and checked by :mod:`kinematics.urdf`.
 
 Shapes (letters used in every docstring of this module):
 
@@ -46,25 +47,31 @@ Example:
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import logging
 import math
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pytorch_kinematics as pk
 import torch
 from numpy.typing import NDArray
-from pytorch_kinematics.urdf_parser_py import urdf as urdf_model
-from pytorch_kinematics.urdf_parser_py import xml_reflection
 from torch import Tensor
 
 from kinematics.errors import RobotDescriptionError
+from kinematics.urdf import (
+    CollisionPrimitive,
+    UrdfTree,
+    descendants,
+    find_base,
+    link_primitives,
+    parse_urdf,
+    resolve_mimic,
+    urdf_warnings_to_log,
+)
 
 __all__ = [
     "DEFAULT_ARM_JOINTS",
@@ -72,7 +79,6 @@ __all__ = [
     "DEFAULT_HAND_JOINTS",
     "DEFAULT_PALM",
     "DEFAULT_URDF",
-    "CollisionPrimitive",
     "Robot",
 ]
 
@@ -100,42 +106,7 @@ DEFAULT_FINGERTIPS = ("finger1_tip", "finger2_tip", "finger3_tip")
 
 DEFAULT_PALM = "palm"
 """Palm link of the shipped robot: centre of the palm face, z axis the approach direction."""
-
-_SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
 _MAX_SPHERES_PER_AXIS = 8
-
-
-@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
-class CollisionPrimitive:
-    """One collision primitive of a link, as written in the URDF.
-
-    Attributes:
-        link: Name of the link carrying it.
-        kind: ``"box"``, ``"cylinder"`` or ``"sphere"``.
-        size: Box: full extents ``(x, y, z)``; cylinder: ``(radius, length)``, axis along the
-            local z axis; sphere: ``(radius,)`` (python-fcl's ``Box``, ``Cylinder`` and ``Sphere``
-            take the same numbers).
-        pose: Pose of the primitive in the link frame, read-only float64 array, shape ``4 x 4``.
-    """
-
-    link: str
-    kind: Literal["box", "cylinder", "sphere"]
-    size: tuple[float, ...]
-    pose: NDArray[np.float64]
-
-
-@dataclasses.dataclass(frozen=True)
-class _Tree:
-    """What the robot needs from a parsed URDF, all in float64 numpy."""
-
-    source: str
-    text: str
-    name: str
-    root: str
-    parent: Mapping[str, tuple[Any, str]]  # child link -> (joint, parent link)
-    children: Mapping[str, tuple[str, ...]]  # link -> child links
-    joints: Mapping[str, Any]  # joint name -> urdf_parser_py Joint
-    links: Mapping[str, Any]  # link name -> urdf_parser_py Link
 
 
 class Robot:
@@ -162,7 +133,7 @@ class Robot:
 
     def __init__(
         self,
-        tree: _Tree,
+        tree: UrdfTree,
         arm_joints: Sequence[str],
         hand_joints: Sequence[str],
         fingertips: Sequence[str],
@@ -180,7 +151,7 @@ class Robot:
         self.fingertip_names = tuple(fingertips)
         self.palm_name = palm
 
-        with _xml_warnings_to_log():
+        with urdf_warnings_to_log():
             try:
                 chain = pk.build_chain_from_urdf(tree.text)
             except Exception as err:
@@ -192,8 +163,8 @@ class Robot:
         self._check_joints(tree)
 
         # links below the base, in the frame order of pytorch-kinematics
-        self.base_name = _find_base(tree)
-        below = set(_descendants(tree, self.base_name)) | {self.base_name}
+        self.base_name = find_base(tree)
+        below = set(descendants(tree, self.base_name)) | {self.base_name}
         frames = sorted(chain.frame_to_idx.items(), key=lambda item: item[1])
         self.link_names = tuple(name for name, _ in frames if name in below)
         self._link_index = {name: i for i, name in enumerate(self.link_names)}
@@ -205,13 +176,13 @@ class Robot:
                         f"unknown link '{link}' in {what}; links: {', '.join(self.link_names)}",
                         tree.source,
                     )
-        hand_links = set(_descendants(tree, palm)) | {palm}
+        hand_links = set(descendants(tree, palm)) | {palm}
         self._link_is_hand = [name in hand_links for name in self.link_names]
 
         # q (dof) -> pytorch-kinematics' joint vector: q_pk[j] = mult[j] * q[src[j]] + off[j]
         src, mult, off = [], [], []
         for name in self._pk_joint_names:
-            master, m, c = _resolve_mimic(tree, name)
+            master, m, c = resolve_mimic(tree, name)
             src.append(self.joint_names.index(master))
             mult.append(m)
             off.append(c)
@@ -231,7 +202,7 @@ class Robot:
             effort.append(_float_or(getattr(limit, "effort", None), math.inf))
         self._limits64 = np.array([lower, upper, velocity, effort], dtype=np.float64)
 
-        self._geometry = {name: _link_primitives(tree, name) for name in self.link_names}
+        self._geometry = {name: link_primitives(tree, name) for name in self.link_names}
         centres, radii, links = [], [], []
         for i, name in enumerate(self.link_names):
             for prim in self._geometry[name]:
@@ -278,7 +249,7 @@ class Robot:
             The robot.
         """
         ref = resources.files("kinematics.assets").joinpath(DEFAULT_URDF)
-        tree = _parse(ref.read_text(encoding="utf-8"), f"kinematics/assets/{DEFAULT_URDF}")
+        tree = parse_urdf(ref.read_text(encoding="utf-8"), f"kinematics/assets/{DEFAULT_URDF}")
         return cls(
             tree,
             DEFAULT_ARM_JOINTS,
@@ -324,12 +295,12 @@ class Robot:
                 or does not have the joints and links named.
         """
         if isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
-            tree = _parse(path_or_text, "<urdf text>")
+            tree = parse_urdf(path_or_text, "<urdf text>")
         else:
             path = Path(path_or_text)
             if not path.is_file():
                 raise FileNotFoundError(f"URDF file not found: {path}")
-            tree = _parse(path.read_text(encoding="utf-8"), str(path))
+            tree = parse_urdf(path.read_text(encoding="utf-8"), str(path))
         return cls(tree, arm_joints, hand_joints, fingertips, palm, dtype, device)
 
     def to(
@@ -647,7 +618,7 @@ class Robot:
             self._serial[link] = (serial, cols, self._src[cols], self._mult[cols])
         return self._serial[link]
 
-    def _check_joints(self, tree: _Tree) -> None:
+    def _check_joints(self, tree: UrdfTree) -> None:
         """Validate the joint lists against the URDF."""
         movable = [n for n, j in tree.joints.items() if j.type != "fixed"]
         mimics = {n for n in movable if tree.joints[n].mimic is not None}
@@ -696,161 +667,10 @@ class Robot:
 # -------------------------------------------------------------------- URDF helpers
 
 
-@contextlib.contextmanager
-def _xml_warnings_to_log() -> Iterator[None]:
-    """Send the URDF parser's warnings (written to stderr by default) to the logger."""
-    saved = (xml_reflection.core.on_error, xml_reflection.on_error)
-
-    def warn(message: str) -> None:
-        logger.warning("URDF: %s", message)
-
-    xml_reflection.core.on_error = warn
-    xml_reflection.on_error = warn
-    try:
-        yield
-    finally:
-        xml_reflection.core.on_error, xml_reflection.on_error = saved
-
-
-def _parse(text: str, source: str) -> _Tree:
-    """Parse and check URDF text; ``source`` names it in errors."""
-    with _xml_warnings_to_log():
-        try:
-            robot = urdf_model.URDF.from_xml_string(text)
-        except Exception as err:
-            raise RobotDescriptionError(f"not a valid URDF: {err}", source) from err
-    links = {link.name: link for link in robot.links}
-    joints = {joint.name: joint for joint in robot.joints}
-    if not joints:
-        raise RobotDescriptionError("the URDF has no joints", source)
-    parent: dict[str, tuple[Any, str]] = {}
-    children: dict[str, list[str]] = {name: [] for name in links}
-    for joint in robot.joints:
-        if joint.type not in _SUPPORTED_JOINTS:
-            raise RobotDescriptionError(
-                f"joint '{joint.name}' has unsupported type '{joint.type}'", source
-            )
-        for end in (joint.parent, joint.child):
-            if end not in links:
-                raise RobotDescriptionError(
-                    f"joint '{joint.name}' refers to the unknown link '{end}'", source
-                )
-        if joint.child in parent:
-            raise RobotDescriptionError(f"link '{joint.child}' has two parent joints", source)
-        parent[joint.child] = (joint, joint.parent)
-        children[joint.parent].append(joint.child)
-    roots = [name for name in links if name not in parent]
-    if len(roots) != 1:
-        raise RobotDescriptionError(f"the URDF must have one root link, found {roots}", source)
-    return _Tree(
-        source=source,
-        text=text,
-        name=str(robot.name),
-        root=roots[0],
-        parent=parent,
-        children={k: tuple(v) for k, v in children.items()},
-        joints=joints,
-        links=links,
-    )
-
-
-def _descendants(tree: _Tree, link: str) -> list[str]:
-    """All links below ``link`` (not itself), breadth first."""
-    out: list[str] = []
-    todo = list(tree.children[link])
-    while todo:
-        name = todo.pop(0)
-        out.append(name)
-        todo.extend(tree.children[name])
-    return out
-
-
-def _find_base(tree: _Tree) -> str:
-    """The root, or, below a bare root frame, the first link reached through fixed joints."""
-    link = tree.root
-    while not tree.links[link].collisions and len(tree.children[link]) == 1:
-        child = tree.children[link][0]
-        if tree.parent[child][0].type != "fixed":
-            break
-        link = child
-    return link
-
-
-def _resolve_mimic(tree: _Tree, joint: str) -> tuple[str, float, float]:
-    """``(master, m, c)`` with ``q_joint = m * q_master + c`` (identity for a plain joint)."""
-    m, c, seen = 1.0, 0.0, {joint}
-    while tree.joints[joint].mimic is not None:
-        mimic = tree.joints[joint].mimic
-        mult = 1.0 if mimic.multiplier is None else float(mimic.multiplier)
-        off = 0.0 if mimic.offset is None else float(mimic.offset)
-        m, c = m * mult, m * off + c
-        if mimic.joint not in tree.joints:
-            raise RobotDescriptionError(
-                f"joint '{joint}' mimics the unknown joint '{mimic.joint}'", tree.source
-            )
-        joint = mimic.joint
-        if joint in seen:
-            raise RobotDescriptionError(f"mimic joints form a cycle through '{joint}'", tree.source)
-        seen.add(joint)
-    return joint, m, c
-
-
+# -------------------------------------------------------------------- sphere proxies
 def _float_or(value: Any, default: float) -> float:
     """``float(value)``, or ``default`` if it is ``None``."""
     return default if value is None else float(value)
-
-
-def _rpy_matrix(rpy: Sequence[float]) -> NDArray[np.float64]:
-    """URDF fixed-axis roll-pitch-yaw to a rotation matrix, ``Rz(yaw) Ry(pitch) Rx(roll)``."""
-    r, p, y = (float(a) for a in rpy)
-    cr, sr = math.cos(r), math.sin(r)
-    cp, sp = math.cos(p), math.sin(p)
-    cy, sy = math.cos(y), math.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def _origin_matrix(origin: Any) -> NDArray[np.float64]:
-    """4 x 4 matrix of a URDF ``<origin>`` (identity if absent)."""
-    pose = np.eye(4)
-    if origin is not None:
-        if origin.rpy is not None:
-            pose[:3, :3] = _rpy_matrix(origin.rpy)
-        if origin.xyz is not None:
-            pose[:3, 3] = [float(v) for v in origin.xyz]
-    return pose
-
-
-def _link_primitives(tree: _Tree, link: str) -> tuple[CollisionPrimitive, ...]:
-    """The collision primitives of a link."""
-    prims = []
-    for collision in tree.links[link].collisions:
-        geom = collision.geometry
-        pose = _origin_matrix(collision.origin)
-        pose.setflags(write=False)
-        if isinstance(geom, urdf_model.Box):
-            kind, size = "box", tuple(float(s) for s in geom.size)
-        elif isinstance(geom, urdf_model.Cylinder):
-            kind, size = "cylinder", (float(geom.radius), float(geom.length))
-        elif isinstance(geom, urdf_model.Sphere):
-            kind, size = "sphere", (float(geom.radius),)
-        else:
-            raise RobotDescriptionError(
-                f"link '{link}' has collision geometry {type(geom).__name__}; only box, "
-                "cylinder and sphere are supported",
-                tree.source,
-            )
-        if min(size) <= 0.0:
-            raise RobotDescriptionError(
-                f"link '{link}' has a {kind} of non-positive size {size}", tree.source
-            )
-        prims.append(CollisionPrimitive(link=link, kind=kind, size=size, pose=pose))
-    return tuple(prims)
 
 
 def _cover(prim: CollisionPrimitive) -> tuple[NDArray[np.float64], float]:

@@ -7,7 +7,7 @@ import pytest
 from kinematics.build import BuildConfig, BuildResult, Operation
 from kinematics.execution import ExecutionRecord, NoiseModel
 from kinematics.planning import CostWeights, GraspResult, MotionPlan, PlaceResult, PlannerConfig
-from kinematics.robot import CollisionPrimitive
+from kinematics.urdf import CollisionPrimitive
 from kinematics.validate import Collision, Validation
 
 RECORDS = [

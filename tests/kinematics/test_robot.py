@@ -23,9 +23,9 @@ from kinematics.robot import (
     DEFAULT_FINGERTIPS,
     DEFAULT_HAND_JOINTS,
     DEFAULT_PALM,
-    CollisionPrimitive,
     Robot,
 )
+from kinematics.urdf import CollisionPrimitive
 from scenegen.scene import Table
 
 F64 = torch.float64
@@ -567,7 +567,7 @@ def test_parser_warnings_go_to_the_log(
     caplog: pytest.LogCaptureFixture, capsys: pytest.CaptureFixture[str]
 ) -> None:
     text = TWO_ARM.read_text().replace('<link name="turret">', '<link name="turret"><odd/>')
-    with caplog.at_level(logging.WARNING, logger="kinematics.robot"):
+    with caplog.at_level(logging.WARNING, logger="kinematics.urdf"):
         Robot.from_urdf(text, **TWO_ARM_ARGS)
     assert any('Unknown tag "odd"' in r.getMessage() for r in caplog.records)
     assert capsys.readouterr().err == ""
