@@ -9,7 +9,13 @@ is reported as failed. The rules:
 - no robot primitive overlaps the table or a scene object, except the hand's links and the
   object being grasped (its fingers close on it) or held;
 - a held object, carried rigidly by the palm, does not penetrate the table or another object by
-  more than :attr:`scenegen.tolerance.Tolerance.contact` (it touches its support when placed).
+  more than :attr:`scenegen.tolerance.Tolerance.contact` (it touches its support when placed);
+- no two links of the robot overlap, for the link pairs that may collide
+  (:func:`kinematics.self_collision.self_collision_pairs`: not welded by fixed joints, not joined
+  directly by a moving joint).
+
+Every primitive pair is first compared by bounding spheres (vectorised over the swept
+configurations); python-fcl sees only the pairs whose bounding spheres meet.
 
 Shapes: ``T`` waypoints, ``dof`` joints; poses are ``4 x 4`` homogeneous matrices (world frame).
 """
@@ -26,11 +32,12 @@ from numpy.typing import NDArray
 from torch import Tensor
 
 from kinematics.robot import Robot
+from kinematics.self_collision import self_collision_pairs
 from scenegen.collision import fcl_parts
 from scenegen.scene import Scene, SceneObject
 from scenegen.tolerance import tol
 
-__all__ = ["Collision", "TrajectoryValidator", "Validation", "interpolate"]
+__all__ = ["Collision", "SelfCollision", "TrajectoryValidator", "Validation", "interpolate"]
 
 _TABLE = "table"
 
@@ -53,20 +60,41 @@ class Collision:
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class SelfCollision:
+    """Two links of the robot overlapping on a swept configuration.
+
+    Attributes:
+        step: Index of the configuration in the interpolated trajectory (the first one where the
+            two links overlap).
+        first: One link (the earlier of the two in :attr:`kinematics.robot.Robot.link_names`).
+        second: The other link.
+        depth: Penetration depth in metres where FCL reports one (0 if it does not).
+    """
+
+    step: int
+    first: str
+    second: str
+    depth: float
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class Validation:
     """The verdict on a trajectory.
 
     Attributes:
-        ok: No collision and no joint beyond its limits.
-        collisions: The overlaps found (at most one per part and obstacle).
+        ok: No collision, no self-collision and no joint beyond its limits.
+        collisions: The overlaps with the scene found (at most one per part and obstacle).
         limit_violations: Swept configurations with a joint beyond its limits.
         steps: Swept configurations checked.
+        self_collisions: The overlaps of two robot links found (at most one per link pair),
+            ordered by step.
     """
 
     ok: bool
     collisions: tuple[Collision, ...]
     limit_violations: int
     steps: int
+    self_collisions: tuple[SelfCollision, ...] = ()
 
     @property
     def reason(self) -> str:
@@ -81,6 +109,12 @@ class Validation:
             out.append(
                 f"{len(self.collisions)} collisions, first {c.part} with {c.other} at step "
                 f"{c.step} (depth {c.depth * 1000:.1f} mm)"
+            )
+        if self.self_collisions:
+            s = self.self_collisions[0]
+            out.append(
+                f"{len(self.self_collisions)} self-collisions, first {s.first} with {s.second} at "
+                f"step {s.step} (depth {s.depth * 1000:.1f} mm)"
             )
         return "; ".join(out)
 
@@ -147,6 +181,20 @@ class TrajectoryValidator:
                 obj = fcl.CollisionObject(_fcl_geometry(p.kind, p.size), fcl.Transform())
                 r = _bounding_radius(p.kind, p.size)
                 self._prims.append((i, link, bool(hand[i]), np.asarray(p.pose), obj, r))
+        # primitive pairs of the link pairs that may collide: indices into self._prims
+        index: dict[int, list[int]] = {}
+        for k, prim in enumerate(self._prims):
+            index.setdefault(prim[0], []).append(k)
+        pairs = [
+            (a, b)
+            for i, j in self_collision_pairs(robot)
+            for a in index.get(i, ())
+            for b in index.get(j, ())
+        ]
+        self._self_pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)  # Q x 2
+        self._self_reach = np.array([p[5] for p in self._prims])[self._self_pairs].sum(-1)  # Q
+        self._prim_links = np.array([p[0] for p in self._prims], dtype=np.int64)  # N
+        self._prim_local = np.stack([p[3] for p in self._prims]).reshape(-1, 4, 4)  # N x 4 x 4
         ex, ey = scene.table.extents
         slab = fcl.CollisionObject(
             fcl.Box(float(ex), float(ey), table_thickness),
@@ -247,12 +295,37 @@ class TrajectoryValidator:
                         found[key] = Collision(step=step, part=link, other=key[1], depth=0.0)
                         break
         collisions = tuple(sorted(found.values(), key=lambda c: c.step))
+        self_collisions = self._self_collisions(poses)
         return Validation(
-            ok=not collisions and limit_violations == 0,
+            ok=not collisions and not self_collisions and limit_violations == 0,
             collisions=collisions,
             limit_violations=limit_violations,
             steps=int(q.shape[0]),
+            self_collisions=self_collisions,
         )
+
+    def _self_collisions(self, poses: NDArray[np.float64]) -> tuple[SelfCollision, ...]:
+        """Overlapping link pairs on link poses ``steps x L x 4 x 4``, first step of each."""
+        if not len(self._self_pairs):
+            return ()
+        world = poses[:, self._prim_links] @ self._prim_local  # steps x N x 4 x 4
+        centres = world[..., :3, 3]
+        a, b = self._self_pairs[:, 0], self._self_pairs[:, 1]
+        near = np.linalg.norm(centres[:, a] - centres[:, b], axis=-1) <= self._self_reach
+        found: dict[tuple[int, int], SelfCollision] = {}
+        for step, k in zip(*np.nonzero(near), strict=True):
+            pa, pb = self._prims[a[k]], self._prims[b[k]]
+            key = (pa[0], pb[0])
+            if key in found:
+                continue
+            for prim, w in ((pa, world[step, a[k]]), (pb, world[step, b[k]])):
+                prim[4].setTransform(fcl.Transform(w[:3, :3], w[:3, 3]))
+            hit, depth = self._overlap(pa[4], pb[4])
+            if hit:
+                found[key] = SelfCollision(
+                    step=int(step), first=pa[1], second=pb[1], depth=float(depth)
+                )
+        return tuple(sorted(found.values(), key=lambda c: (c.step, c.first, c.second)))
 
     def _near(self, centre: NDArray[np.float64], radius: float, name: str) -> bool:
         c, r = self._centres[name]

@@ -160,3 +160,37 @@ def test_arm_may_not_touch_the_held_object(robot: Robot, home: torch.Tensor) -> 
     res = v.validate(home[None], held=("b1", held_at(robot, home, b, elbow)))
     assert not res.ok
     assert all(x.other == "held:b1" for x in res.collisions)
+
+
+# ------------------------------------------------------------------------- self-collision
+def test_a_trajectory_into_a_self_collision_is_rejected(robot: Robot, home: torch.Tensor) -> None:
+    folded = home.clone()
+    folded[5] = 2.0  # the wrist pitched past pi / 2: arm_link7 sinks into the forearm
+    v = TrajectoryValidator(robot, Scene(()))
+    res = v.validate(torch.stack([home, folded]), substeps=8)
+    assert not res.ok and res.collisions == () and res.limit_violations == 0
+    (s,) = res.self_collisions
+    assert (s.first, s.second) == ("arm_link5", "arm_link7")
+    # q[5] = 1.3 + 0.7 k / 8 passes pi / 2 between steps 3 and 4; steps 0-3 are free
+    assert s.step == 4 and s.depth >= 0.0
+    assert "1 self-collisions, first arm_link5 with arm_link7 at step 4" in res.reason
+    assert v.validate(torch.stack([home, folded])[:1], substeps=8).ok  # home alone is free
+
+
+def test_self_collisions_are_reported_once_per_pair_in_step_order(
+    robot: Robot, home: torch.Tensor
+) -> None:
+    folded = home.clone()
+    folded[5] = 2.0
+    closed = folded.clone()
+    closed[robot.arm_dof + 1 :] = robot.upper[robot.arm_dof + 1 :]  # then close the fingers
+    res = TrajectoryValidator(robot, Scene(())).validate(
+        torch.stack([home, folded, closed]), substeps=4
+    )
+    pairs = [(s.first, s.second) for s in res.self_collisions]
+    assert len(pairs) == len(set(pairs)) > 1
+    assert [s.step for s in res.self_collisions] == sorted(s.step for s in res.self_collisions)
+    assert res.self_collisions[0].first == "arm_link5"
+    assert any(
+        s.first.startswith("finger") or s.second.startswith("finger") for s in res.self_collisions
+    )
