@@ -6,7 +6,13 @@ residual rows weighted, the step capped and ``q`` clamped into the joint limits 
 iteration); the planner warm-starts its seeds with it from the :func:`arm_guesses`.
 :func:`home_configuration` is the default start of a plan (:data:`HOME_ARM` for the shipped arm).
 
-IK_NOTE
+Why not ``pytorch_kinematics.PseudoInverseIK``: on the workspace points of the IK test (18
+points x 3 approaches as full palm poses, 60 iterations, float64, one thread) it solved 32 of 54
+in 0.22 s from two shared retry configurations where :func:`dls_ik` solved 28 of 54 in 0.48 s
+from two warm starts per problem, but it takes one set of retry configurations for all problems,
+not a warm start per problem, and no per-problem residual weights (the planner starts every seed
+from its own guess, chains solves from earlier ones and frees the rotation of a ball), and
+swapping it in would change every plan; so the planner keeps its own.
 
 Shapes: ``B`` configurations solved together, ``dof`` joints (arm then hand), ``K`` guesses.
 Metres, radians, world frame; poses are ``4 x 4`` local-to-world matrices.
