@@ -60,14 +60,13 @@ from __future__ import annotations
 
 import dataclasses
 import weakref
-import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import torch
 from torch import Tensor
 
 from kinematics.errors import RobotDescriptionError
 from kinematics.robot import Robot
+from kinematics.urdf import UrdfTree, parse_urdf
 
 __all__ = [
     "SelfCollisionSpheres",
@@ -111,39 +110,22 @@ _BODIES: weakref.WeakKeyDictionary[Robot, tuple[tuple[int, ...], frozenset[tuple
 )
 
 
-def _urdf_text(robot: Robot) -> str:
-    """The URDF the robot was loaded from.
+def _tree(robot: Robot, urdf: str | None) -> UrdfTree:
+    """The parsed URDF: of ``urdf`` when given, else the one the robot was built from.
 
-    ``Robot`` keeps the text it parsed but exposes no accessor for it nor for its parent links;
-    read it from there, else from the file :attr:`Robot.source` names.
+    ``Robot`` keeps its :class:`~kinematics.urdf.UrdfTree` but has no public accessor for it
+    (nor for parent links), so it is read from the private attribute, with a clear error if it
+    is gone.
     """
+    if urdf is not None:
+        return parse_urdf(urdf, "<urdf text>")
     tree = getattr(robot, "_tree", None)
-    text = getattr(tree, "text", None)
-    if isinstance(text, str):
-        return text
-    path = Path(robot.source)
-    if path.is_file():
-        return path.read_text(encoding="utf-8")
-    raise RobotDescriptionError(
-        "cannot read the robot's URDF to find its adjacent links; pass it as urdf=", robot.source
-    )
-
-
-def _joints(text: str, source: str) -> list[tuple[str, str, str]]:
-    """``(type, parent link, child link)`` of every joint of URDF text."""
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as err:
-        raise RobotDescriptionError(f"not a valid URDF: {err}", source) from err
-    out = []
-    for joint in root.iter("joint"):
-        parent, child = joint.find("parent"), joint.find("child")
-        if parent is None or child is None:
-            raise RobotDescriptionError(
-                f"joint '{joint.get('name')}' lacks a parent or a child", source
-            )
-        out.append((joint.get("type", ""), parent.get("link", ""), child.get("link", "")))
-    return out
+    if not isinstance(tree, UrdfTree):
+        raise RobotDescriptionError(
+            "the robot keeps no parsed URDF to find its adjacent links in; pass it as urdf=",
+            robot.source,
+        )
+    return tree
 
 
 def _structure(
@@ -152,10 +134,9 @@ def _structure(
     """Rigid body of each link (``L``) and the adjacent body pairs ``(a, b)``, ``a < b``."""
     if urdf is None and robot in _BODIES:
         return _BODIES[robot]
-    source = robot.source if urdf is None else "<urdf text>"
-    joints = _joints(_urdf_text(robot) if urdf is None else urdf, source)
-    names = sorted({name for _, p, c in joints for name in (p, c)} | set(robot.link_names))
-    root = {name: name for name in names}
+    tree = _tree(robot, urdf)
+    joints = [(j.type, p, child) for child, (j, p) in tree.parent.items()]
+    root = {name: name for name in set(tree.links) | set(robot.link_names)}
 
     def find(name: str) -> str:
         while root[name] != name:
@@ -194,7 +175,7 @@ def rigid_bodies(robot: Robot, urdf: str | None = None) -> tuple[int, ...]:
         of the bodies' first links.
 
     Raises:
-        RobotDescriptionError: The URDF cannot be read or parsed.
+        RobotDescriptionError: ``urdf`` does not parse, or the robot keeps no parsed URDF.
     """
     return _structure(robot, urdf)[0]
 
@@ -208,14 +189,13 @@ def self_collision_pairs(robot: Robot, urdf: str | None = None) -> tuple[tuple[i
 
     Args:
         robot: The robot.
-        urdf: Its URDF text; by default the one it was loaded from (give it when the robot was
-            built from text it no longer keeps).
+        urdf: Its URDF text; by default the one it was loaded from.
 
     Returns:
         Pairs ``(i, j)``, ``i < j``, of indices into :attr:`Robot.link_names`, sorted (``P``).
 
     Raises:
-        RobotDescriptionError: The URDF cannot be read or parsed.
+        RobotDescriptionError: ``urdf`` does not parse, or the robot keeps no parsed URDF.
     """
     bodies, adjacent = _structure(robot, urdf)
     geometry = robot.collision_geometry()
@@ -268,7 +248,7 @@ def self_collision_spheres(
         The pairs; indices refer to the robot's ``S`` spheres (:attr:`Robot.sphere_radii`).
 
     Raises:
-        RobotDescriptionError: The URDF cannot be read or parsed.
+        RobotDescriptionError: The robot keeps no parsed URDF.
     """
     dtype = robot.dtype if dtype is None else dtype
     device = robot.device if device is None else torch.device(device)
