@@ -21,6 +21,8 @@ class CostWeights:
     Attributes:
         smooth: Squared joint steps between waypoints (rad^-2).
         collision: Squared margin violations of sphere proxies and proxy points (m^-2).
+        self_collision: Squared margin violations between sphere proxies of links that may
+            collide with each other (:mod:`kinematics.self_collision`, m^-2).
         limits: Squared intrusions into the joint-limit band (rad^-2).
         approach_axis: ``1 - a . a*`` of the pregrasp.
         centre: Squared distance of the grasp centre from the palm's approach axis (m^-2).
@@ -34,6 +36,7 @@ class CostWeights:
 
     smooth: float = 0.1
     collision: float = 2.0e4
+    self_collision: float = 2.0e4
     limits: float = 100.0
     approach_axis: float = 2.0
     centre: float = 1.0e3
@@ -61,6 +64,8 @@ class PlannerConfig:
         trajectory_iterations: Adam iterations of the second stage at most.
         trajectory_lr: Initial Adam step size of the second stage (radians).
         margin: Clearance the robot, and a held object, keep from obstacles while moving (m).
+        self_margin: Clearance the robot's links keep from each other (m); no sphere pair is
+            asked to be clearer than it is at rest (:mod:`kinematics.self_collision`).
         contact_margin: Clearance of the hand from the neighbours of the object and from the
             support when grasping and releasing (m).
         approach_height: Length of the straight approach to the pregrasp, of the lift after the
@@ -104,6 +109,7 @@ class PlannerConfig:
     trajectory_iterations: int = 15
     trajectory_lr: float = 0.01
     margin: float = 0.015
+    self_margin: float = 0.005
     contact_margin: float = 0.004
     approach_height: float = 0.08
     pregrasp_gap: float = 0.008

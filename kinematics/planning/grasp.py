@@ -99,6 +99,23 @@ class _GraspFrame:
     preferred: bool = False
 
 
+_UP = np.array([0.0, 0.0, 1.0])
+
+FACE_TURN = math.radians(10.0)
+"""A target whose up axis is turned more than this from the object's is a face change: the
+grasp is seeded with split approaches (:meth:`_PlaceHint.source_approaches`)."""
+
+
+def _half_extents(obj: SceneObject) -> NDArray[np.float64]:
+    """Half extents of the object along its local axes (a cylinder's axis is z)."""
+    s = obj.shape
+    if isinstance(s, Cylinder):
+        return np.array([s.radius, s.radius, 0.5 * s.height])
+    if isinstance(s, Ball):
+        return np.full(3, s.radius)
+    return np.asarray(s.half_extents(), dtype=np.float64)
+
+
 def _horizontal(v: NDArray[np.float64]) -> NDArray[np.float64] | None:
     h = np.array([v[0], v[1], 0.0])
     n = float(np.linalg.norm(h))
@@ -119,21 +136,76 @@ class _PlaceHint:
     approach: NDArray[np.float64]
     free: bool
 
-    def source_approaches(self, obj: SceneObject, limit: int = 4) -> list[NDArray[np.float64]]:
-        """Approaches at the object's current pose that are comfortable ones at the target.
+    def face_turn(self, obj: SceneObject) -> tuple[float, NDArray[np.float64]]:
+        """The smallest turn of the object's up axis to a target orientation, and that axis.
 
-        At most ``limit`` of them, all pointing down.
+        Returns:
+            ``(theta, w)``: the angle (radians) between the vertical and the object-frame axis
+            ``w`` that is up at the nearest equivalent target orientation, seen at the pose now.
+        """
+        best, axis = math.pi, np.array([0.0, 0.0, 1.0])
+        for r in self.rotations:
+            w = r.T @ _UP
+            theta = math.acos(max(-1.0, min(1.0, float((obj.rotation @ w)[2]))))
+            if theta < best:
+                best, axis = theta, w
+        return best, axis
+
+    def source_approaches(self, obj: SceneObject, limit: int = 4) -> list[NDArray[np.float64]]:
+        """Approaches at the object's current pose that suit the placement at the target.
+
+        When the object turns onto another face (:meth:`face_turn` above
+        :data:`FACE_TURN`), first the *split* approaches: the hand tilts part of the turn at
+        the grasp and the rest at the release, ``-a = slerp(z, v, lam)`` with ``v`` the
+        object axis that is up at the target (seen now) and ``lam`` the share of the turn made
+        at the grasp: half, and the object's height now over the sum of its heights now and
+        at the target (a tall object is grasped more from the side, so that the hand stays
+        nearer the vertical where the object ends low). Then the approaches that are
+        comfortable ones at the target (pointing down). At most ``limit`` in all.
         """
         if self.free:
             return []
         out: list[NDArray[np.float64]] = []
+
+        def add(a: NDArray[np.float64]) -> None:
+            a = a / np.linalg.norm(a)
+            if len(out) < limit and all(float(a @ b) < 0.99 for b in out):
+                out.append(a)
+
+        theta, w = self.face_turn(obj)
+        if FACE_TURN < theta < math.radians(150.0):
+            v = obj.rotation @ w
+            k = np.cross(_UP, v)
+            k /= np.linalg.norm(k)
+            half = _half_extents(obj)
+            now, there = float(np.abs(obj.rotation.T @ _UP) @ half), float(np.abs(w) @ half)
+            for lam in (now / (now + there), 0.5):
+                ang = lam * theta
+                add(-(_UP * math.cos(ang) + np.cross(k, _UP) * math.sin(ang)))
         for r in self.rotations:
             a = obj.rotation @ r.T @ self.approach
-            if a[2] < -0.3 and all(float(a @ b) < 0.99 for b in out):
-                out.append(a / np.linalg.norm(a))
-            if len(out) == limit:
-                break
+            if a[2] < -0.3:
+                add(a)
         return out
+
+    def grasp_centre(
+        self, obj: SceneObject, centre: NDArray[np.float64], tip_radius: float
+    ) -> NDArray[np.float64]:
+        """The grasp centre moved so that the fingertips clear the table at the target too.
+
+        For a face change the centre chosen at the object's pose now (the fingers near its
+        top) may end low at the target: it is moved along the axis that is up at the target
+        until it lies ``tip_radius + 1 cm`` above the object's bottom there (and 5 mm below
+        its top), which is a move across the object's faces now, not up or down.
+        """
+        theta, w = self.face_turn(obj)
+        if self.free or theta <= FACE_TURN:
+            return centre
+        local = obj.rotation.T @ (centre - obj.position)
+        h = float(np.abs(w) @ _half_extents(obj))  # half height at the target
+        height = float(local @ w) + h
+        want = min(max(height, tip_radius + 0.01), 2 * h - 0.005)
+        return obj.position + obj.rotation @ (local + (want - height) * w)
 
     def penalty(self, obj: SceneObject, approach: Tensor) -> Tensor:
         """``1 - max_k (R*_k R^T a) . a_good`` for palm approach axes ``B x 3`` (0 for balls)."""
@@ -151,10 +223,12 @@ def _grasp_frames(
     config: PlannerConfig,
     tip_radius: float,
     extra: Sequence[NDArray[np.float64]] = (),
+    hint: _PlaceHint | None = None,
 ) -> list[_GraspFrame]:
     """Candidate grasps chosen by the object's shape: closing axes, both sides, three tilts.
 
-    ``extra`` approach directions (those suiting the placement that follows) come first.
+    ``extra`` approach directions (those suiting the placement that follows) come first; with
+    a ``hint``, their grasp centre is :meth:`_PlaceHint.grasp_centre`.
     """
     s = obj.shape
     out_dir = _horizontal(np.append(obj.position[:2] - base_xy, 0.0))
@@ -192,6 +266,7 @@ def _grasp_frames(
         z = max(top - min(0.5 * (top - bottom), 0.03), bottom + tip_radius + 0.01)
         z = min(z, top - 0.005)
     centre = np.array([obj.position[0], obj.position[1], z])
+    preferred_centre = centre if hint is None else hint.grasp_centre(obj, centre, tip_radius)
     dist = float(np.linalg.norm(obj.position[:2] - base_xy))
     tilts = [0.0, config.tilt if dist > 0.45 else -config.tilt]
     if 0.3 < dist < 0.8:
@@ -205,7 +280,9 @@ def _grasp_frames(
                 cc = sign * c - (sign * c @ a) * a
                 n = float(np.linalg.norm(cc))
                 if n > 0.3:  # a closing axis across the approach
-                    frames.append(_GraspFrame(a, cc / n, centre, w, k < len(extra)))
+                    mine = k < len(extra)
+                    c0 = preferred_centre if mine else centre
+                    frames.append(_GraspFrame(a, cc / n, c0, w, mine))
     return frames
 
 
@@ -377,6 +454,7 @@ class _GraspProblem:
         d = self.sdf(centres) - kin.radii[:, None]  # B x C x S x M
         t = {"smooth": smooth}
         t["collision"] = collision_cost(d, lay.margins)
+        t["self_collision"] = kin.self_collision(centres, cfg.self_margin)
         t["limits"] = limit_cost(allq[:, 1:], kin.lower, kin.upper, cfg.limit_margin)
         pre, cl = lay.pre, lay.closed
         a = palm[:, pre, :3, 2]
@@ -459,7 +537,7 @@ def _grasp_seeds(
     dt = robot.dtype
     base = robot.base_pose[:2, 3].double().cpu().numpy()
     extra = hint.source_approaches(obj) if hint is not None else []
-    frames = _grasp_frames(obj, base, config, float(kin.tip_radii.max()), extra)
+    frames = _grasp_frames(obj, base, config, float(kin.tip_radii.max()), extra, hint)
     n_extra = sum(f.preferred for f in frames)
     guesses = arm_guesses(robot, q_start, obj.position[:2])  # K x dof
     targets, backs, inits, closes, appr, cent = [], [], [], [], [], []

@@ -187,6 +187,7 @@ class _PlaceProblem:
             + collision_cost(dh, lay.held_margins)
             + collision_cost(da, lay.arm_margins)
         )
+        t["self_collision"] = kin.self_collision(centres, cfg.self_margin)
         arm = kin.arm
         t["limits"] = limit_cost(
             allq[:, :, :arm], kin.lower[:arm], kin.upper[:arm], cfg.limit_margin

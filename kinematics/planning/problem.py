@@ -24,7 +24,13 @@ import weakref
 import torch
 from torch import Tensor
 
+from kinematics.planning.costs import collision_cost
 from kinematics.robot import Robot
+from kinematics.self_collision import (
+    SelfCollisionSpheres,
+    self_collision_distance,
+    self_collision_spheres,
+)
 from kinematics.validate import TrajectoryValidator
 from scenegen.scene import Scene
 
@@ -71,6 +77,28 @@ class _Kinematics:
         self.dof = robot.dof
         self.lower = robot.lower
         self.upper = robot.upper
+        # self-collision: the sphere pairs of kinematics.self_collision among the moving spheres
+        pairs = self_collision_spheres(robot)
+        at = torch.full((len(robot.sphere_radii),), -1, dtype=torch.long)
+        at[idx.cpu()] = torch.arange(len(idx))
+        first, second = at[pairs.first.cpu()], at[pairs.second.cpu()]
+        keep = (first >= 0) & (second >= 0)
+        self.self_pairs = SelfCollisionSpheres(
+            first=first[keep].to(robot.device),
+            second=second[keep].to(robot.device),
+            link_pairs=pairs.link_pairs,
+            rest_distance=pairs.rest_distance[keep.to(pairs.rest_distance.device)],
+        )
+
+    def self_collision(self, centres: Tensor, margin: float) -> Tensor:
+        """Self-collision cost of moving sphere centres ``B x ... x S x 3``, shape ``B``.
+
+        :func:`~kinematics.planning.costs.collision_cost` of the sphere-pair distances
+        (:func:`kinematics.self_collision.self_collision_distance`) with the margin ``margin``,
+        but no pair asked to be clearer than it is at rest.
+        """
+        d = self_collision_distance(centres, self.radii, self.self_pairs)
+        return collision_cost(d, torch.clamp(self.self_pairs.rest_distance, max=margin))
 
     def __call__(self, q: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Kinematics of a batch of configurations.

@@ -208,6 +208,7 @@ def test_grasp_terms_at_the_warm_start(robot: Robot) -> None:
         "opposedness",
         "support",
         "approach",
+        "self_collision",
     }
 
 
