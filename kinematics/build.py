@@ -3,7 +3,8 @@
 :func:`build` turns the objects on the table into a target arrangement of the same objects,
 one pick-and-place at a time (unstacking before stacking, moving blockers away), planning each
 operation against the current simulated scene (by default with
-:func:`kinematics.planning.plan_pick_place`) and executing it with noise
+:func:`kinematics.planning.regrasp.plan_regrasp`: one pick-and-place, or two through an
+intermediate placement where the object turns onto another face) and executing it with noise
 (:func:`kinematics.execution.execute`); the result holds every :class:`Operation`, the built
 scene and the scene as sensed (:func:`kinematics.execution.sense`), which the teacher labels.
 
@@ -14,6 +15,7 @@ are metres, angles radians, times seconds.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Mapping
@@ -30,7 +32,9 @@ from kinematics.execution import (
     execute,
     sense,
 )
-from kinematics.planning import PlannerConfig, plan_pick_place
+from kinematics.planning import PlannerConfig
+from kinematics.planning.goals import check_goals
+from kinematics.planning.regrasp import RegraspConfig, plan_regrasp
 from scenegen.collision import penetrates, penetrations
 from scenegen.poses import (
     equivalent_rotation,
@@ -81,6 +85,10 @@ class BuildConfig:
             relative to where that support actually is (the target's relative pose), not at
             its absolute target pose.
         settle: How released scenes are settled.
+        regrasp: How the default planner turns an object onto another face
+            (:func:`kinematics.planning.regrasp.plan_regrasp`); the transfer from an
+            intermediate placement is planned after the first has been executed, from where
+            the object landed.
     """
 
     move_position: float = 2e-3
@@ -93,6 +101,9 @@ class BuildConfig:
     symmetric: bool = True
     relative_to_support: bool = True
     settle: SettleConfig = dataclasses.field(default_factory=SettleConfig)
+    regrasp: RegraspConfig = dataclasses.field(
+        default_factory=lambda: RegraspConfig(plan_second=False)
+    )
 
     def __post_init__(self) -> None:
         for name in (
@@ -119,7 +130,9 @@ class Operation:
 
     Attributes:
         object: The object's name.
-        purpose: ``"place"`` (to its goal) or ``"park"`` (out of the way, to come back later).
+        purpose: ``"place"`` (to its goal), ``"park"`` (out of the way, to come back later) or
+            ``"regrasp"`` (to an intermediate placement with the goal's face down, from which
+            the next operation places it).
         target_pose: The pose asked of the planner, ``4 x 4``.
         plan_success: Whether the planner found a valid plan.
         plan_reason: The planner's reason when it failed.
@@ -327,8 +340,10 @@ def build(
         robot: The robot (passed to the planner).
         scene: The objects on the table now.
         target_scene: The arrangement to build: the same object names and shapes.
-        planner: ``planner(robot, scene, obj, target_pose[, config=...]) -> MotionPlan``; default
-            :func:`kinematics.planning.plan_pick_place`.
+        planner: ``planner(robot, scene, obj, target_pose[, config=...]) -> PlanLike``; default
+            :func:`kinematics.planning.regrasp.plan_regrasp` (with ``config.regrasp`` and the
+            other objects' goal footprints kept clear of intermediate placements). A plan with
+            an ``intermediate`` pose is executed as a ``"regrasp"`` operation to that pose.
         noise: The noise model (default :class:`NoiseModel`).
         rng: The random generator (default ``numpy.random.default_rng(0)``).
         max_operations: At most this many operations (default ``4 * len(scene) + 4``).
@@ -339,6 +354,8 @@ def build(
         The :class:`BuildResult`: the operations, the built and the sensed scene.
 
     Raises:
+        UnreachableGoalError: Before any motion, for a goal outside the robot's workspace or
+            inside another object (:func:`kinematics.planning.goals.check_goals`).
         ValueError: If ``target_scene`` holds other objects, shapes or table than ``scene``,
             or ``max_operations`` is negative.
         TypeError: For a ``noise``, ``rng`` or ``config`` of the wrong type.
@@ -355,7 +372,7 @@ def build(
     limit = 4 * len(scene) + 4 if max_operations is None else int(max_operations)
     if limit < 0:
         raise ValueError(f"max_operations must be >= 0, got {max_operations}")
-    plan_fn = plan_pick_place if planner is None else planner
+    check_goals(robot, scene, target_scene, overlap=cfg.nudge)
 
     names = scene.names
     target_supports = check_steady(target_scene).supports
@@ -420,12 +437,15 @@ def build(
         pcfg = planner_config
         if attempts[x] and (planner is None or planner_config is not None):
             pcfg = _reseeded(planner_config, attempts[x])
+        plan_fn = planner or functools.partial(
+            plan_regrasp, regrasp=cfg.regrasp, avoid=_footprints(goals, names, x)
+        )
         op, current = _operate(
             robot, current, x, purpose, target_pose, plan_fn, pcfg, noise, rng, cfg
         )
         ops.append(op)
         attempts[x] += 1
-        placed[x] = purpose == "place" and op.success
+        placed[x] = op.purpose == "place" and op.success
         failures[x] += not op.success
         if failures[x] >= cfg.max_attempts:
             given_up.append(x)
@@ -487,6 +507,16 @@ def _reseeded(planner_config: Any, attempt: int) -> Any:
     return dataclasses.replace(base, generator=int(base.generator) + 7919 * attempt)
 
 
+def _footprints(goals: _Goals, names: tuple[str, ...], x: str) -> list[tuple[Array, Array]]:
+    """The xy bounding boxes of the other objects at their goals."""
+    out = []
+    for n in names:
+        if n != x:
+            lo, hi = goals.object_at_goal(n).aabb()
+            out.append((lo[:2], hi[:2]))
+    return out
+
+
 def _operate(
     robot: Robot,
     current: Scene,
@@ -506,6 +536,11 @@ def _operate(
     else:
         plan = plan_fn(robot, current, x, target_pose.copy(), config=planner_config)
     planning = float(getattr(plan, "seconds", time.perf_counter() - t0))
+    via = getattr(plan, "intermediate", None)
+    if plan.success and via is not None:  # a regrasp: first to the intermediate placement
+        purpose, target_pose = "regrasp", np.asarray(via, dtype=np.float64)
+    steps = getattr(plan, "steps", None)
+    kept = steps[0] if steps else plan  # the transfer that is executed now
     target_obj = with_pose(current[x], target_pose)
     if not plan.success:
         d, _ = pose_error(current[x], target_obj)
@@ -522,7 +557,7 @@ def _operate(
             target_error=d,
             success=False,
             execution=None,
-            plan=plan,
+            plan=kept,
         )
         return op, current
     new, rec = execute(current, plan, x, noise, rng, settle=cfg.settle)
@@ -541,6 +576,6 @@ def _operate(
         target_error=d,
         success=ok,
         execution=rec,
-        plan=plan,
+        plan=kept,
     )
     return op, new

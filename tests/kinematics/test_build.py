@@ -16,6 +16,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from kinematics.build import BuildConfig, build
 from kinematics.execution import NoiseModel
 from kinematics.planning import PlannerConfig
+from kinematics.planning.goals import UnreachableGoalError
 from scenegen.collision import penetrations
 from scenegen.oracles import on
 from scenegen.poses import pose_error
@@ -224,12 +225,21 @@ def test_a_goal_overlapped_by_a_noisy_placement_is_nudged_clear():
     assert asked[0, 3] >= 0.05 + 1e-3 - 1e-9  # pushed out of A along +x
     assert_allclose(asked[1:3, 3], goal[1:3, 3], atol=1e-12)
     assert not penetrations(r.built)
-    # an overlap larger than BuildConfig.nudge is left to the planner (which refuses it)
+    # an overlap larger than BuildConfig.nudge is a goal inside another object: refused
+    # with a one-line reason before any motion (the planner is never asked)
     planner = FakePlanner()
     deep = pose_at(b, (0.03, 0.0), 0.0)
     cfg = BuildConfig(nudge=0.01, settle=ANALYTIC, max_attempts=1)
-    build(ROBOT, s, Scene((a, b.moved(deep[:3, 3].copy()))), planner, NoiseModel.none(), config=cfg)
-    assert_allclose(planner.calls[0][1], deep, atol=1e-12)
+    with pytest.raises(UnreachableGoalError, match=r"^goal of B is inside A \(overlap 20\.0 mm\)$"):
+        build(
+            ROBOT,
+            s,
+            Scene((a, b.moved(deep[:3, 3].copy()))),
+            planner,
+            NoiseModel.none(),
+            config=cfg,
+        )
+    assert planner.calls == []
 
 
 def test_build_bad_input_names_the_argument():
