@@ -201,7 +201,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=None, help="first-stage iterations")
     ap.add_argument("--trajectory-iterations", type=int, default=None)
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument(
+        "--symbols",
+        default=None,
+        help="comma-separated (e.g. upright,on,close): instead of single pick-and-places, let "
+        "the robot build --queries re-arrangements per symbol drawn from the learner's default "
+        "candidate distribution (any face down), one after another from the last built scene",
+    )
     args = ap.parse_args(argv)
+    if args.symbols:
+        torch.set_num_threads(args.threads)
+        return build_queries(args.symbols.split(","), args.queries, args.seed, args.csv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
     torch.set_num_threads(args.threads)
     robot = Robot.default()
@@ -332,6 +342,116 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"  failed [{r['query']}] {r['task']} {r['object']} -> {r['target_kind']}: "
             f"{r['reason']}"
+        )
+    return 0
+
+
+BUILD_FIELDS = (
+    "symbol",
+    "query",
+    "built",
+    "final_failed",
+    "operations",
+    "failed_operations",
+    "regrasps",
+    "feature_error",
+    "seconds",
+    "planning_seconds",
+    "left_out",
+    "collisions",
+    "failures",
+)
+
+
+def _recheck_build(robot: Robot, result: object) -> int:
+    """Table and self-collisions of every executed trajectory, re-checked at 8 substeps.
+
+    Collisions with objects need the scene each plan was made in, which the build does not
+    keep; the planner's validator checked those (4 substeps). Table, self-collision and joint
+    limits do not depend on the objects, so they are re-checked here against an empty table.
+    """
+    empty = TrajectoryValidator(robot, Scene(()))
+    bad = 0
+    for op in result.operations:  # type: ignore[attr-defined]
+        if op.execution is None or op.plan is None:
+            continue
+        steps = getattr(op.plan, "steps", (op.plan,))[:1]  # the step that was executed
+        for plan in steps:
+            for traj in (plan.reach, plan.place):
+                if len(traj) > 1:
+                    v = empty.validate(traj, substeps=8)
+                    bad += len(v.collisions) + len(getattr(v, "self_collisions", ()))
+    return bad
+
+
+def build_queries(symbols: list[str], n: int, seed: int, csv_path: str | None) -> int:
+    """Build ``n`` re-arrangements per symbol from the default candidates; print the figures."""
+    from torchsym.active.learner import Learner, first_positive
+    from torchsym.active.robot import RobotSource
+    from torchsym.active.teachers import OracleTeacher
+    from torchsym.symbols.registry import symbol_spec
+
+    robot = Robot.default()
+    out = open(csv_path, "w", newline="") if csv_path else None  # noqa: SIM115 - closed below
+    writer = csv.DictWriter(out, fieldnames=BUILD_FIELDS) if out else None
+    if writer is not None:
+        writer.writeheader()
+    summary = []
+    for sym in symbols:
+        spec = symbol_spec(sym)
+        source = RobotSource(sym, spec.feature_map(), robot=robot, candidates=1, seed=seed)
+        learner = Learner(spec.symbol(), "random", source, seed=seed)
+        teacher = OracleTeacher(sym)
+        first_positive(learner, teacher)
+        rows = []
+        for q in range(n):
+            rec = learner.step(teacher)
+            b = rec.build
+            result = source.last_result
+            final = [op for op in result.operations if op.purpose == "place"]
+            row = {
+                "symbol": sym,
+                "query": q,
+                "built": bool(result.success),
+                "final_failed": sum(not op.success for op in final),
+                "operations": b.operations,
+                "failed_operations": b.failed_operations,
+                "regrasps": b.regrasps,
+                "feature_error": round(b.feature_error, 4),
+                "seconds": round(b.seconds, 3),
+                "planning_seconds": round(result.planning_seconds, 3),
+                "left_out": b.left_out,
+                "collisions": _recheck_build(robot, result),
+                "failures": " | ".join(b.failures),
+            }
+            rows.append(row)
+            if writer is not None and out is not None:
+                writer.writerow(row)
+                out.flush()
+            print(
+                f"[{sym} {q:3d}] {'built' if row['built'] else 'NOT BUILT'} "
+                f"{b.operations} ops ({b.failed_operations} failed, {b.regrasps} regrasps) "
+                f"err {b.feature_error:.3f}  {b.seconds:.1f} s  left out {b.left_out}"
+                + (f"  [{row['failures']}]" if row["failures"] else ""),
+                flush=True,
+            )
+        summary.append((sym, rows))
+    if out is not None:
+        out.close()
+    print("\n== summary (targets: >= 90% built, median feature error <= 0.5, 0 collisions) ==")
+    for sym, rows in summary:
+        k = len(rows)
+        built = sum(r["built"] for r in rows)
+        clean = sum(r["built"] and r["final_failed"] == 0 for r in rows)
+        errs = [r["feature_error"] for r in rows]
+        print(
+            f"{sym:8s} built {built}/{k}, with no failed final placement {clean}/{k}; "
+            f"median feature error {statistics.median(errs):.3f}; "
+            f"collisions {sum(r['collisions'] for r in rows)}; "
+            f"regrasps {sum(r['regrasps'] for r in rows)}; "
+            f"median time per query {statistics.median(r['seconds'] for r in rows):.1f} s "
+            f"(planning {statistics.median(r['planning_seconds'] for r in rows):.1f} s); "
+            f"candidates left out per query {statistics.mean(r['left_out'] for r in rows):.2f}"
         )
     return 0
 

@@ -88,8 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument(
         "--symbols",
         default=None,
-        help="comma-separated: default upright,on,close (on,close with --robot: the hand "
-        "cannot grasp the thin and large boxes that upright scenes hold)",
+        help="comma-separated: default upright,on,close",
     )
     ep.add_argument("--strategies", default=",".join(STRATEGIES), help="comma-separated")
     ep.add_argument("--runs", type=_count, default=None, help="default 1000 (3 with --robot)")
@@ -163,7 +162,7 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     from torchsym.experiments import run_experiment, run_robot_experiment
     from torchsym.symbols.registry import oracle_symbols
 
-    names = a.symbols or ("on,close" if a.robot else "upright,on,close")
+    names = a.symbols or "upright,on,close"
     symbols = _names(names, oracle_symbols(), "--symbols")
     strategies = _names(a.strategies, list(STRATEGIES), "--strategies")
     if symbols is None or strategies is None:

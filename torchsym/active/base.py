@@ -65,6 +65,11 @@ class Build:
         seconds: Time of the build (planning and simulated execution).
         rng_state: The noise generator's state after the build
             (``numpy.random.Generator.bit_generator.state``), to replay it.
+        regrasps: Operations that put an object down on another face to grasp it again.
+        failures: For each failed operation, ``"object purpose: reason"``.
+        left_out: Candidates drawn for this query that the robot could not build and were
+            not offered (see :class:`~torchsym.active.robot.RobotSource`).
+        left_out_reasons: Their reasons, one per left-out candidate.
     """
 
     planned: Situation
@@ -75,6 +80,10 @@ class Build:
     failed_operations: int
     seconds: float
     rng_state: dict[str, Any]
+    regrasps: int = 0
+    failures: tuple[str, ...] = ()
+    left_out: int = 0
+    left_out_reasons: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

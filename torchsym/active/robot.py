@@ -56,7 +56,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 FACE_DRAWS = 12
-"""With ``keep_faces``: draws per wanted candidate at most."""
+"""Draws per wanted candidate at most, when candidates are left out."""
 
 ROBOT_CANDIDATES = 30
 """The robot's candidate re-arrangements per question in ``torchsym learn --robot``,
@@ -117,15 +117,17 @@ class RobotSource:
         seed: Seed of the candidate draws, the references and the noise.
         builder: ``build(robot, scene, target_scene, noise=, rng=) -> BuildResult``
             (default :func:`kinematics.build.build`).
-        keep_faces: Offer only re-arrangements that one pick-and-place per object can build:
-            every object (but balls) rests flat on the same face as now, turned about the
-            vertical only. Turning a box or cylinder onto another face needs a regrasp, which
-            the planner does not do, so without this most builds of ``on`` queries fail (a
-            16-32 degree placement rotation error) and the teacher labels what was left; with
-            it builds succeed, but the learner never sees objects on other faces (in
-            experiment 2, ``on`` then ended at 0.85-0.87 instead of 0.88-0.94: see
-            docs/experiments.md). Candidates are drawn until ``candidates`` pass (at most
-            ``FACE_DRAWS`` times as many draws), else the draws are used as they are.
+        keep_faces: Offer only re-arrangements that keep every object (but balls) on the face
+            it rests on now, turned about the vertical only (no regrasps; the learner then
+            never sees objects on other faces).
+
+    Candidates are the sampler's re-arrangements of the objects on the table, any face down.
+    Those with a goal the robot does not build
+    (:func:`kinematics.planning.goals.goal_problems`: out of reach, inside another object,
+    wider than the hand spans, leaning) are left out, and each build records how many were
+    left out and why (:attr:`~torchsym.active.base.Build.left_out_reasons`). Candidates are
+    drawn until ``candidates`` pass (at most :data:`FACE_DRAWS` times as many draws); if none
+    does, the draws are offered as they are.
 
     Raises:
         InputDataError: For ``candidates < 1`` or a start scene without a query.
@@ -165,6 +167,9 @@ class RobotSource:
         self.builds = 0  # draws so far (each seeds its candidates)
         self._replay: Build | None = None
         self._replay_index: int | None = None
+        self._left_out: list[str] = []
+        self.last_result: BuildResult | None = None
+        """The robot's last :func:`kinematics.build.build` result (``None`` before one)."""
 
     @property
     def batch_shape(self) -> torch.Size:
@@ -218,9 +223,11 @@ class RobotSource:
                 self.robot, self._table(), planned.scene, noise=self.noise, rng=self.rng
             )
             seconds = time.perf_counter() - t
+            self.last_result = result
             built = Situation(_with_query(result.built, planned.scene), planned.args)
             sensed = Situation(_with_query(result.sensed, planned.scene), planned.args)
             operations, failed = len(result.operations), int(result.failed_operations)
+            regrasps, failures = _operation_summary(result.operations)
         else:
             if (
                 b != self._replay_index
@@ -235,6 +242,7 @@ class RobotSource:
             self.rng.bit_generator.state = replay.rng_state
             built, sensed, seconds = replay.built, replay.sensed, replay.seconds
             operations, failed = replay.operations, replay.failed_operations
+            regrasps, failures = replay.regrasps, replay.failures
         x = self.fmap([sensed])[0]
         build = Build(
             planned=planned,
@@ -245,6 +253,10 @@ class RobotSource:
             failed_operations=failed,
             seconds=seconds,
             rng_state=_copy_state(self.rng.bit_generator.state),
+            regrasps=regrasps,
+            failures=failures,
+            left_out=len(self._left_out),
+            left_out_reasons=tuple(self._left_out),
         )
         return Offer(index=torch.tensor(b), situation=built, features=x, build=build)
 
@@ -282,25 +294,60 @@ class RobotSource:
         return self.fmap(self._reference)
 
     def _candidates(self) -> list[Scene]:
-        """Fresh re-arrangements of the objects on the table (see ``keep_faces``)."""
-        name, n, objects = self.symbol, self.candidates, self._table().objects
+        """Fresh re-arrangements of the objects on the table that the robot builds.
+
+        The draws are a seeded stream: stopping early gives the same first scenes.
+        """
+        from kinematics.planning.goals import goal_problems
+
+        name, n, table = self.symbol, self.candidates, self._table()
         seed = robot_candidate_seed(self.seed, self.builds)
-        if not self.keep_faces:
-            return list(sample_scenes(name, n, seed=seed, objects=objects))
-        now = {o.name: _resting_face(o) for o in objects}
+        now = {o.name: _resting_face(o) for o in table.objects}
         kept: list[Scene] = []
         draws: list[Scene] = []
-        # the draws are a seeded stream: stopping early gives the same first scenes
-        for scene in sample_scenes(name, FACE_DRAWS * n, seed=seed, objects=objects):
+        self._left_out = []
+        for scene in sample_scenes(name, FACE_DRAWS * n, seed=seed, objects=table.objects):
             draws.append(scene)
-            if all(_resting_face(o) in (now[o.name], None) for o in scene.objects):
-                kept.append(scene)
-                if len(kept) == n:
-                    break
+            if self.keep_faces and not all(
+                _resting_face(o) in (now[o.name], None) for o in scene.objects
+            ):
+                continue
+            problems = goal_problems(self.robot, table, scene)
+            if problems:
+                self._left_out.append("; ".join(problems.values()))
+                continue
+            kept.append(scene)
+            if len(kept) == n:
+                break
+        if self._left_out:
+            logger.info(
+                "left out %d of %d candidates the robot does not build (first: %s)",
+                len(self._left_out),
+                len(draws),
+                self._left_out[0],
+            )
         if not kept:
-            logger.info("no candidate keeps the resting faces; using the first %d draws", n)
+            logger.warning("no candidate is buildable; offering the first %d draws", n)
             return draws[:n]
         return kept
+
+
+def _operation_summary(operations: Sequence[Any]) -> tuple[int, tuple[str, ...]]:
+    """Regrasps among a build's operations, and ``"object purpose: reason"`` per failed one.
+
+    Reads :class:`kinematics.build.Operation` fields where an operation has them (a builder
+    may return other records: those count as successful placements).
+    """
+    regrasps, failures = 0, []
+    for op in operations:
+        purpose = getattr(op, "purpose", "place")
+        regrasps += purpose == "regrasp"
+        if not getattr(op, "success", True):
+            why = getattr(op, "plan_reason", "") or (
+                "grasp failed" if getattr(op, "grasp_failed", False) else "out of tolerance"
+            )
+            failures.append(f"{getattr(op, 'object', '?')} {purpose}: {why}")
+    return regrasps, tuple(failures)
 
 
 def _copy_state(state: dict[str, Any]) -> dict[str, Any]:

@@ -37,7 +37,10 @@ from torchsym.symbols.registry import symbol_spec
 if TYPE_CHECKING:
     from kinematics import Robot
 
-__all__ = ["BUILD_COLUMNS", "run_robot_experiment"]
+__all__ = ["BUILD_COLUMNS", "ROBOT_SYMBOLS", "run_robot_experiment"]
+
+ROBOT_SYMBOLS = ("upright", "on", "close")
+"""The symbols of experiment 2 by default (``torchsym experiment --robot``)."""
 
 BUILD_COLUMNS = (
     "symbol",
@@ -50,8 +53,16 @@ BUILD_COLUMNS = (
     "operations",
     "failed_operations",
     "seconds",
+    "regrasps",
+    "left_out",
+    "failures",
 )
 """The columns of experiment 2's ``builds.csv``: one row per built query."""
+
+
+def _csv_text(text: str) -> str:
+    """A CSV field: quoted, inner quotes doubled, on one line."""
+    return '"' + text.replace("\n", " ").replace('"', '""') + '"'
 
 
 def _append_scenes(
@@ -75,7 +86,7 @@ def _append_scenes(
 
 def run_robot_experiment(
     out: str | Path,
-    symbols: Sequence[str] = ("on", "close"),
+    symbols: Sequence[str] = ROBOT_SYMBOLS,
     strategies: Sequence[Strategy] = STRATEGIES,
     runs: int = 3,
     queries: int = 20,
@@ -185,7 +196,8 @@ def run_robot_experiment(
                         f.write(
                             f"{sym},{strat},{r},{q},{rates[q, r]:.6f},{int(rec.label)},"
                             f"{b.feature_error:.6f},{b.operations},"
-                            f"{b.failed_operations},{b.seconds:.3f}\n"
+                            f"{b.failed_operations},{b.seconds:.3f},{b.regrasps},"
+                            f"{b.left_out},{_csv_text(' | '.join(b.failures))}\n"
                         )
                     _append_scenes(scenes, rec, sym, strat, r, q)
                     if progress is not None:
