@@ -67,8 +67,11 @@ def test_robot_experiment_with_the_noisy_builder_is_pinned(in_tmp):
                                test=200, candidates=8, seed=3, robot=object(),
                                builder=noisy_builder)  # fmt: skip
     with open(out / "builds.csv") as f:
-        rows = [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)]
-    assert rows == PINS["robot builds.csv"]
+        rows = list(csv.DictReader(f))
+    # the pinned columns are unchanged; regrasps, left_out and failures came later (issue 13)
+    pinned = set(PINS["robot builds.csv"][0])
+    assert [{k: r[k] for k in pinned} for r in rows] == PINS["robot builds.csv"]
+    assert {"regrasps", "left_out", "failures"} <= set(rows[0])
     assert (out / "curves.csv").read_text().splitlines() == PINS["robot curves.csv"]
 
 
