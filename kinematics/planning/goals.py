@@ -24,6 +24,7 @@ from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 
 __all__ = [
+    "FINGER_FACE",
     "FLAT_TOLERANCE",
     "REACH",
     "UnreachableGoalError",
@@ -31,6 +32,7 @@ __all__ = [
     "goal_problem",
     "goal_problems",
     "grasp_widths",
+    "graspable",
 ]
 
 REACH = (0.25, 0.92)
@@ -114,20 +116,44 @@ def check_goals(robot: Robot, scene: Scene, target: Scene, overlap: float = _CON
         raise UnreachableGoalError(refusal[1])
 
 
+FINGER_FACE = 0.038
+"""Smallest extent (m) of a box face along the line of the two fingers that oppose the thumb:
+their tips are 6.6 cm apart on the shipped hand, and each 1.4 cm ball must land on the face."""
+
+
 def grasp_widths(obj: SceneObject) -> list[float]:
     """Widths (m) across the horizontal axes the hand may close along, at the object's pose.
 
     A ball: its diameter; a standing or lying cylinder: its diameter; a box: its extents
-    along its two local axes that are (nearly) horizontal; a tray: none (it is not grasped).
+    along its two local axes that are (nearly) horizontal, each only where the other
+    horizontal extent holds both fingers (:data:`FINGER_FACE`); a tray: none (it is not
+    grasped).
     """
     s = obj.shape
     if isinstance(s, Ball | Cylinder):
         return [2.0 * s.radius]
-    if isinstance(s, Tray):
+    if not isinstance(s, Box):
         return []
-    ext = np.asarray(s.extents if isinstance(s, Box) else (), dtype=np.float64)
+    ext = np.asarray(s.extents, dtype=np.float64)
     up = int(np.argmax(np.abs(obj.rotation[2])))
-    return [float(ext[k]) for k in range(3) if k != up]
+    i, j = (k for k in range(3) if k != up)
+    return [float(ext[m]) for m, n in ((i, j), (j, i)) if ext[n] >= FINGER_FACE]
+
+
+def graspable(obj: SceneObject, config: PlannerConfig | None = None) -> bool:
+    """Whether the planner grasps the object where it is.
+
+    It must rest flat (a leaning object is left where it leans) and the hand must span it
+    across some horizontal axis (:func:`grasp_widths`, at most ``max_grasp_width``); trays
+    are never grasped.
+
+    Args:
+        obj: The object.
+        config: Planner settings (its ``max_grasp_width``).
+    """
+    widths = grasp_widths(obj)
+    span = (config or PlannerConfig()).max_grasp_width
+    return _tilt(obj) <= FLAT_TOLERANCE and bool(widths) and min(widths) <= span
 
 
 def _tilt(obj: SceneObject) -> float:
@@ -165,8 +191,12 @@ def goal_problem(
         )
     span = config.max_grasp_width
     for where, o in (("now", now), ("at the goal", goal)):
+        if isinstance(o.shape, Tray):
+            return f"{goal.name}: a tray, which the hand does not grasp"
         widths = grasp_widths(o)
-        if widths and min(widths) > span:
+        if not widths:
+            return f"{goal.name}: no face {where} holds both fingers ({100 * FINGER_FACE:.1f} cm)"
+        if min(widths) > span:
             return (
                 f"{goal.name}: {100 * min(widths):.1f} cm across {where}, wider than the "
                 f"hand's {100 * span:.1f} cm"

@@ -121,8 +121,10 @@ class RobotSource:
             it rests on now, turned about the vertical only (no regrasps; the learner then
             never sees objects on other faces).
 
-    Candidates are the sampler's re-arrangements of the objects on the table, any face down.
-    Those with a goal the robot does not build
+    Candidates are the sampler's re-arrangements of the objects on the table, any face down;
+    objects the hand cannot grasp where they are (a tray, a box wider than the hand spans
+    across every horizontal axis: :func:`kinematics.planning.goals.graspable`) stay where
+    they are. Those with a goal the robot does not build
     (:func:`kinematics.planning.goals.goal_problems`: out of reach, inside another object,
     wider than the hand spans, leaning) are left out, and each build records how many were
     left out and why (:attr:`~torchsym.active.base.Build.left_out_reasons`). Candidates are
@@ -298,15 +300,19 @@ class RobotSource:
 
         The draws are a seeded stream: stopping early gives the same first scenes.
         """
-        from kinematics.planning.goals import goal_problems
+        from kinematics.planning.goals import goal_problems, graspable
 
         name, n, table = self.symbol, self.candidates, self._table()
+        # what the hand cannot grasp (a tray, a box wider than it spans) stays where it is
+        fixed = {o.name: o for o in table.objects if not graspable(o)}
         seed = robot_candidate_seed(self.seed, self.builds)
         now = {o.name: _resting_face(o) for o in table.objects}
         kept: list[Scene] = []
         draws: list[Scene] = []
         self._left_out = []
         for scene in sample_scenes(name, FACE_DRAWS * n, seed=seed, objects=table.objects):
+            if fixed:
+                scene = scene.replace(objects=tuple(fixed.get(o.name, o) for o in scene.objects))
             draws.append(scene)
             if self.keep_faces and not all(
                 _resting_face(o) in (now[o.name], None) for o in scene.objects
