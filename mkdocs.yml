@@ -92,6 +92,7 @@ nav:
       - examples/botorch_loop.md
       - examples/learn_a_symbol.md
       - examples/plugin_global_criterion.md
+      - examples/regrasp.md
       - examples/robot_builds_a_scene.md
       - examples/sample_and_check.md
       - examples/skactiveml_loop.md

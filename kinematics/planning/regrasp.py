@@ -74,6 +74,8 @@ class RegraspConfig:
         edge_margin: Distance (m) it keeps from the table's edge.
         grid: Spacing (m) of the free spots searched.
         workspace_centre: A point (x, y) where the arm reaches with a vertical or tilted hand.
+        direct: Try the direct transfer first (``False``: always go through an intermediate
+            placement for a face change, e.g. to draw one).
         plan_second: Plan (and validate) the transfer from the intermediate placement to the
             goal too; :func:`kinematics.build.build` plans it after executing the first,
             from where the object really landed, and turns this off.
@@ -86,6 +88,7 @@ class RegraspConfig:
     edge_margin: float = 0.03
     grid: float = 0.02
     workspace_centre: tuple[float, float] = (0.0, 0.0)
+    direct: bool = True
     plan_second: bool = True
 
 
@@ -96,7 +99,7 @@ class RegraspPlan:
     Attributes:
         success: Every planned step validated.
         reason: Why not (empty on success): the reason of every alternative tried.
-        steps: The planned transfers in order (the failed last one included on failure).
+        steps: The planned transfers in order (on failure the last one tried, possibly none).
         intermediate: The intermediate placement's pose, ``4 x 4``, or ``None`` (direct).
         seconds: Wall time of the whole search.
     """
@@ -109,8 +112,8 @@ class RegraspPlan:
 
     @property
     def placed_pose(self) -> NDArray[np.float64]:
-        """Where the first step releases the object, ``4 x 4`` (what execution reads)."""
-        return self.steps[0].placed_pose
+        """Where the first step releases the object, ``4 x 4`` (NaN when none was planned)."""
+        return self.steps[0].placed_pose if self.steps else np.full((4, 4), np.nan)
 
 
 def face_turn(obj: SceneObject, target_rotation: NDArray[np.float64]) -> float:
@@ -225,19 +228,23 @@ def plan_regrasp(
     direct_cfg = (
         dataclasses.replace(config, grasp_attempts=cfg.direct_attempts) if face_change else config
     )
-    direct = plan_pick_place(robot, scene, obj, target_pose, q_start, direct_cfg)
-    if direct.success or not face_change:
-        return RegraspPlan(
-            success=direct.success,
-            reason=direct.reason,
-            steps=(direct,),
-            intermediate=None,
-            seconds=time.perf_counter() - t0,
-        )
-    reasons = [f"direct: {direct.reason}"]
+    reasons: list[str] = []
+    failed: tuple[MotionPlan, ...] = ()
+    if cfg.direct or not face_change:
+        direct = plan_pick_place(robot, scene, obj, target_pose, q_start, direct_cfg)
+        if direct.success or not face_change:
+            return RegraspPlan(
+                success=direct.success,
+                reason=direct.reason,
+                steps=(direct,),
+                intermediate=None,
+                seconds=time.perf_counter() - t0,
+            )
+        reasons.append(f"direct: {direct.reason}")
+        failed = (direct,)
     rotation = intermediate_rotation(current, target_pose[:3, :3])
-    failed: tuple[MotionPlan, ...] = (direct,)
-    for k, spot in enumerate(_spots(scene, current, rotation, target_pose, avoid, cfg)):
+    spots = _spots(scene, current, rotation, target_pose, avoid, cfg)
+    for k, spot in enumerate(spots):
         first = plan_pick_place(robot, scene, obj, spot, q_start, config)
         if not first.success:
             reasons.append(f"via spot {k} {np.round(spot[:2, 3], 3).tolist()}: {first.reason}")
@@ -273,7 +280,7 @@ def plan_regrasp(
             )
         reasons.append(f"from spot {k} to the goal: {second.reason}")
         failed = (first, second)
-    if len(reasons) == 1:
+    if not spots:
         reasons.append("no free table spot for an intermediate placement")
     return RegraspPlan(
         success=False,
