@@ -386,7 +386,6 @@ def _recheck_build(robot: Robot, result: object) -> int:
 
 def build_queries(symbols: list[str], n: int, seed: int, csv_path: str | None) -> int:
     """Build ``n`` re-arrangements per symbol from the default candidates; print the figures."""
-    from torchsym.active.learner import Learner, first_positive
     from torchsym.active.robot import RobotSource
     from torchsym.active.teachers import OracleTeacher
     from torchsym.symbols.registry import symbol_spec
@@ -399,15 +398,23 @@ def build_queries(symbols: list[str], n: int, seed: int, csv_path: str | None) -
     summary = []
     for sym in symbols:
         spec = symbol_spec(sym)
+        # the learner's candidate source with one candidate per query: a random draw of the
+        # default distribution (no model is fitted: only the builds are measured)
         source = RobotSource(sym, spec.feature_map(), robot=robot, candidates=1, seed=seed)
-        learner = Learner(spec.symbol(), "random", source, seed=seed)
         teacher = OracleTeacher(sym)
-        first_positive(learner, teacher)
+        for offer in source.initial(None):  # the first scene where the symbol holds
+            if offer.situation is not None and teacher.label(offer.situation):
+                source.commit(offer, torch.tensor(True))
+                break
         rows = []
         for q in range(n):
-            rec = learner.step(teacher)
-            b = rec.build
+            _, handle = source.draw(None)
+            offer = source.realise(handle, torch.tensor(0))
+            source.commit(offer, None)
+            b = offer.build
             result = source.last_result
+            if b is None or result is None:
+                raise RuntimeError("the robot source returned no build")
             final = [op for op in result.operations if op.purpose == "place"]
             row = {
                 "symbol": sym,

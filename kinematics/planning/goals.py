@@ -33,6 +33,7 @@ __all__ = [
     "goal_problems",
     "grasp_widths",
     "graspable",
+    "keep_ungraspable",
 ]
 
 REACH = (0.25, 0.92)
@@ -154,6 +155,23 @@ def graspable(obj: SceneObject, config: PlannerConfig | None = None) -> bool:
     widths = grasp_widths(obj)
     span = (config or PlannerConfig()).max_grasp_width
     return _tilt(obj) <= FLAT_TOLERANCE and bool(widths) and min(widths) <= span
+
+
+def keep_ungraspable(table: Scene, target: Scene, config: PlannerConfig | None = None) -> Scene:
+    """``target`` with every object the planner does not grasp where it is now left there.
+
+    Args:
+        table: The objects on the table now.
+        target: A re-arrangement of the same objects.
+        config: Planner settings (see :func:`graspable`).
+
+    Returns:
+        ``target``, the objects of ``table`` that are not :func:`graspable` at their pose now.
+    """
+    fixed = {o.name: o for o in table.objects if not graspable(o, config)}
+    if not fixed:
+        return target
+    return target.replace(objects=tuple(fixed.get(o.name, o) for o in target.objects))
 
 
 def _tilt(obj: SceneObject) -> float:

@@ -300,19 +300,16 @@ class RobotSource:
 
         The draws are a seeded stream: stopping early gives the same first scenes.
         """
-        from kinematics.planning.goals import goal_problems, graspable
+        from kinematics.planning.goals import goal_problems, keep_ungraspable
 
         name, n, table = self.symbol, self.candidates, self._table()
-        # what the hand cannot grasp (a tray, a box wider than it spans) stays where it is
-        fixed = {o.name: o for o in table.objects if not graspable(o)}
         seed = robot_candidate_seed(self.seed, self.builds)
         now = {o.name: _resting_face(o) for o in table.objects}
         kept: list[Scene] = []
         draws: list[Scene] = []
         self._left_out = []
         for scene in sample_scenes(name, FACE_DRAWS * n, seed=seed, objects=table.objects):
-            if fixed:
-                scene = scene.replace(objects=tuple(fixed.get(o.name, o) for o in scene.objects))
+            scene = keep_ungraspable(table, scene)  # what the hand cannot grasp stays
             draws.append(scene)
             if self.keep_faces and not all(
                 _resting_face(o) in (now[o.name], None) for o in scene.objects
