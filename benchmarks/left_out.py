@@ -32,6 +32,9 @@ KINDS = (
     ("wider than the hand", "wider than the hand"),
     ("no face for both fingers", "holds both fingers"),
     ("a tray", "a tray"),
+    ("no room for the fingers", "no room for the fingers"),
+    ("not steady", "not steady"),
+    ("turn onto another face too low", "turning it onto another face"),
 )
 
 

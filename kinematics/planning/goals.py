@@ -13,22 +13,32 @@ Shapes: poses ``4 x 4`` local-to-world, metres, radians.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from kinematics.errors import PlanningError
 from kinematics.planning.config import PlannerConfig
+from kinematics.planning.regrasp import FACE_CHANGE, face_turn
 from kinematics.robot import Robot
-from scenegen.collision import penetrations
+from scenegen.collision import penetrates, penetrations
+from scenegen.poses import equivalent_rotation
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball, Box, Cylinder, Tray
+from scenegen.stability import check_steady
+from scenegen.transforms import quat_from_axis_angle
 
 __all__ = [
     "FINGER_FACE",
+    "FINGER_ROOM",
+    "FINGER_SPAN",
     "FLAT_TOLERANCE",
+    "FLIP_HEIGHT",
     "REACH",
     "UnreachableGoalError",
     "check_goals",
+    "finger_room",
     "goal_problem",
     "goal_problems",
     "grasp_widths",
@@ -174,6 +184,83 @@ def keep_ungraspable(table: Scene, target: Scene, config: PlannerConfig | None =
     return target.replace(objects=tuple(fixed.get(o.name, o) for o in target.objects))
 
 
+FINGER_ROOM = 0.03
+"""Free space (m) the fingers need beside an object, at its grasp height, along the closing
+axis: a fingertip ball is 2.8 cm across."""
+
+FINGER_SPAN = 0.094
+"""Extent (m) of the hand across the closing axis at the fingertips: the two fingers that
+oppose the thumb, 6.6 cm apart, and their 1.4 cm balls."""
+
+
+def _closing_axes(obj: SceneObject, span: float) -> list[tuple[NDArray[np.float64], float, float]]:
+    """Horizontal closing axes the hand may use at the object's pose: ``(axis, width, across)``.
+
+    ``across`` is the object's extent across the axis (horizontal). Balls and standing
+    cylinders may be closed along any horizontal axis (four are tried).
+    """
+    s = obj.shape
+    if isinstance(s, Ball) or (isinstance(s, Cylinder) and abs(obj.rotation[2, 2]) > 0.7):
+        d = 2.0 * s.radius
+        return [
+            (np.array([math.cos(a), math.sin(a), 0.0]), d, d)
+            for a in np.linspace(0.0, math.pi, 4, endpoint=False)
+        ]
+    if isinstance(s, Cylinder):  # lying: across the axis, the fingers along it
+        u = obj.rotation[:, 2]
+        k = np.cross(u, [0.0, 0.0, 1.0])
+        return [(k / np.linalg.norm(k), 2.0 * s.radius, float(s.height))]
+    if not isinstance(s, Box):
+        return []
+    ext = np.asarray(s.extents, dtype=np.float64)
+    up = int(np.argmax(np.abs(obj.rotation[2])))
+    out = []
+    for m in (k for k in range(3) if k != up):
+        n = 3 - up - m
+        if ext[m] <= span and ext[n] >= FINGER_FACE:
+            a = obj.rotation[:, m].copy()
+            a[2] = 0.0
+            out.append((a / np.linalg.norm(a), float(ext[m]), float(ext[n])))
+    return out
+
+
+def finger_room(obj: SceneObject, others: Sequence[SceneObject], span: float) -> str:
+    """Whether the fingers fit beside an object at its pose among other objects, or why not.
+
+    For each closing axis (:func:`_closing_axes`) the hand's room is a box centred on the
+    object: along the axis its width plus :data:`FINGER_ROOM` each side, across it at least
+    :data:`FINGER_SPAN`, from 1 cm above the object's bottom up to its top. The fingers fit
+    when one such box is clear of every other object.
+
+    Args:
+        obj: The object where the hand closes on it.
+        others: The objects around it (not those it rests on or that rest on it).
+        span: The hand's widest grasp (m).
+
+    Returns:
+        ``""`` when the fingers fit, else a one-line reason naming the nearest object in the way.
+    """
+    axes = _closing_axes(obj, span)
+    if not axes:
+        return ""  # judged by goal_problem's width tests
+    bottom, top = obj.bottom_z(), obj.top_z()
+    h = max(top - bottom - 0.01, 0.005)
+    blocked = []
+    for a, width, across in axes:
+        yaw = math.atan2(a[1], a[0])
+        room = SceneObject(
+            "hand room",
+            Box((width + 2 * FINGER_ROOM, max(across, FINGER_SPAN), h)),
+            np.array([obj.position[0], obj.position[1], bottom + 0.01 + 0.5 * h]),
+            quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw),
+        )
+        clash = [o.name for o in others if penetrates(room, o, threshold=0.0)]
+        if not clash:
+            return ""
+        blocked.extend(clash)
+    return f"{obj.name}: no room for the fingers beside it (next to {sorted(set(blocked))[0]})"
+
+
 def _tilt(obj: SceneObject) -> float:
     """Angle (radians) between the vertical and the nearest face normal (0 for a ball)."""
     s = obj.shape
@@ -184,6 +271,17 @@ def _tilt(obj: SceneObject) -> float:
         c = abs(float(r[2, 2]))
         return min(math.acos(min(1.0, c)), math.asin(min(1.0, c)))
     return math.acos(min(1.0, float(np.abs(r[2]).max())))
+
+
+FLIP_HEIGHT = 0.05
+"""Lowest height (m) of an object, before and after, that the hand turns onto another face:
+the two fingers opposing the thumb are 6.6 cm apart, and a tilted hand lowers one of them by
+part of that. Measured on single moves (docs/kinematics.md): laying objects down onto a face
+lower than about 5 cm mostly failed, a finger meeting the table."""
+
+
+def _height(obj: SceneObject) -> float:
+    return float(obj.top_z() - obj.bottom_z())
 
 
 def goal_problem(
@@ -206,6 +304,13 @@ def goal_problem(
         return (
             f"{goal.name}: leans {math.degrees(tilt):.0f} deg off its faces at the goal "
             "(needs a support to lean on)"
+        )
+    turn = face_turn(now, equivalent_rotation(now.shape, goal.rotation, now.rotation))
+    low = min(_height(now), _height(goal))
+    if turn > FACE_CHANGE and low < FLIP_HEIGHT:
+        return (
+            f"{goal.name}: turning it onto another face with it {100 * low:.1f} cm high "
+            f"(the hand needs {100 * FLIP_HEIGHT:.0f} cm)"
         )
     span = config.max_grasp_width
     for where, o in (("now", now), ("at the goal", goal)):
@@ -235,14 +340,30 @@ def goal_problems(
 
     Returns:
         ``{name: reason}`` (empty when every goal is one the planner builds); a target that
-        :func:`check_goals` refuses maps its object to that reason.
+        :func:`check_goals` refuses maps its object to that reason, and so does a target that
+        is not steady (:func:`scenegen.stability.check_steady`; e.g. an object left resting on
+        the place where :func:`keep_ungraspable` no longer has its support).
     """
     refusal = _refusal(robot, scene, target)
     if refusal is not None:
         return {refusal[0]: refusal[1]}
+    moving = set(_moving(scene, target))
+    report = check_steady(target)
+    for issue in report.issues:  # e.g. resting on an object kept in place
+        if issue.object in moving:
+            return {issue.object: f"{issue.object}: the arrangement is not steady ({issue})"}
+    span = (config or PlannerConfig()).max_grasp_width
+    stacked = {(n, s) for n, sup in report.supports.items() for s in sup}
     out = {}
     for name in _moving(scene, target):
-        reason = goal_problem(robot, scene[name], target[name], config)
+        others = [
+            o
+            for o in target.objects
+            if o.name != name and (name, o.name) not in stacked and (o.name, name) not in stacked
+        ]
+        reason = goal_problem(robot, scene[name], target[name], config) or finger_room(
+            target[name], others, span
+        )
         if reason:
             out[name] = reason
     return out

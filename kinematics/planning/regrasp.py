@@ -53,11 +53,21 @@ from scenegen.settle import nearest_free_spot
 from scenegen.shapes import Ball
 from scenegen.transforms import quat_between, quat_to_matrix
 
-__all__ = ["RegraspConfig", "RegraspPlan", "face_turn", "intermediate_rotation", "plan_regrasp"]
+__all__ = [
+    "FACE_CHANGE",
+    "RegraspConfig",
+    "RegraspPlan",
+    "face_turn",
+    "intermediate_rotation",
+    "plan_regrasp",
+]
 
 logger = logging.getLogger(__name__)
 
 _UP = np.array([0.0, 0.0, 1.0])
+
+FACE_CHANGE = math.radians(20.0)
+"""A goal whose up axis is turned more than this from the object's is a face change."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -81,7 +91,7 @@ class RegraspConfig:
             from where the object really landed, and turns this off.
     """
 
-    face_change: float = math.radians(20.0)
+    face_change: float = FACE_CHANGE
     direct_attempts: int = 1
     spots: int = 3
     clearance: float = 0.03

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from kinematics.planning.goals import (
+    FLIP_HEIGHT,
     REACH,
     UnreachableGoalError,
     check_goals,
+    finger_room,
     goal_problem,
     goal_problems,
     grasp_widths,
@@ -75,3 +77,31 @@ def test_wide_and_leaning_goals_are_named(robot: Robot) -> None:
         quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), math.pi / 2),
     )
     assert goal_problem(robot, lying, lying.moved(np.array([0.1, 0.1, 0.03]))) == ""
+
+
+def test_the_fingers_need_room_beside_a_goal(robot: Robot) -> None:
+    a = _box("a", (0.05, 0.05, 0.05), (0.0, 0.0))
+    b = _box("b", (0.05, 0.05, 0.05), (0.2, 0.0))
+    # 5 mm apart: the fingertips do not fit in the gap, and closing the other way the two
+    # fingers that oppose the thumb (9.4 cm across) reach past b into a
+    snug = Scene((a, b.moved(np.array([0.055, 0.0, 0.025]))))
+    reason = finger_room(snug["b"], [snug["a"]], 0.095)
+    assert reason == "b: no room for the fingers beside it (next to a)"
+    # 8 cm apart, the fingers fit (closing along x)
+    apart = b.moved(np.array([0.13, 0.0, 0.025]))
+    assert finger_room(apart, [a], 0.095) == ""
+
+
+def test_goal_problems_names_an_unsteady_target_and_a_low_face_change(robot: Robot) -> None:
+    a = _box("a", (0.05, 0.05, 0.05), (0.0, 0.0))
+    floating = a.moved(np.array([0.1, 0.1, 0.2]))
+    problems = goal_problems(robot, Scene((a,)), Scene((floating,)))
+    assert problems["a"].startswith("a: the arrangement is not steady (")
+    low = _box("f", (0.06, 0.07, 0.03), (0.0, 0.0))  # 3 cm high now
+    turned = SceneObject(
+        "f", low.shape, np.array([0.15, 0.1, 0.035]),
+        quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), math.pi / 2),
+    )  # fmt: skip
+    reason = goal_problem(robot, low, turned)
+    need = f"(the hand needs {100 * FLIP_HEIGHT:.0f} cm)"
+    assert reason == f"f: turning it onto another face with it 3.0 cm high {need}"
