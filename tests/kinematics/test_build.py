@@ -258,3 +258,39 @@ def test_build_bad_input_names_the_argument():
         build(ROBOT, s, s, FakePlanner(), rng=3)
     r = build(ROBOT, s, s, FakePlanner(), config=CFG)  # nothing to do
     assert r.operations == () and r.success and r.built == s
+
+
+def test_a_regrasp_plan_runs_as_a_regrasp_then_the_goal_is_placed():
+    """A plan with an intermediate placement moves the object there first ("regrasp"); the
+    next operation, planned from where it landed, places it at the goal."""
+    import math
+
+    from kinematics.planning.regrasp import RegraspPlan, face_turn, intermediate_rotation
+    from scenegen.transforms import quat_from_axis_angle
+
+    a = box("A", (0.05, 0.06, 0.08), (0.0, 0.0))
+    turned = a.moved(
+        np.array([0.2, 0.1, 0.03]), quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), math.pi / 2)
+    )
+    spot = np.eye(4)
+    calls = []
+
+    def planner(robot, scene, obj, target_pose, config=None):
+        calls.append(np.array(target_pose))
+        now = scene[obj]
+        if face_turn(now, target_pose[:3, :3]) > 0.3:  # a face change: through a spot
+            spot[:3, :3] = intermediate_rotation(now, target_pose[:3, :3])
+            spot[:3, 3] = [0.0, 0.0, 0.03]
+            step = FakePlan(spot.copy())
+            return RegraspPlan(
+                success=True, reason="", steps=(step,), intermediate=spot.copy(), seconds=0.0
+            )
+        return FakePlan(np.array(target_pose))
+
+    r = build(ROBOT, Scene((a,)), Scene((turned,)), planner, NoiseModel.none(), config=CFG)
+    assert [op.purpose for op in r.operations] == ["regrasp", "place"]
+    assert r.success and r.failed_operations == 0
+    assert_allclose(r.operations[0].target_pose, spot, atol=1e-12)
+    assert isinstance(r.operations[0].plan, FakePlan)  # the executed step is kept
+    d, ang = pose_error(r.built["A"], turned)
+    assert d < 1e-9 and ang < 1e-6
