@@ -349,6 +349,11 @@ class Robot:
     # ---------------------------------------------------------------- description
 
     @property
+    def urdf(self) -> UrdfTree:
+        """The parsed description the robot was built from (links, joints, parents)."""
+        return self._tree
+
+    @property
     def dtype(self) -> torch.dtype:
         """Floating dtype of the robot's tensors."""
         return self._lower.dtype

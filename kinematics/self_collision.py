@@ -64,7 +64,6 @@ import weakref
 import torch
 from torch import Tensor
 
-from kinematics.errors import RobotDescriptionError
 from kinematics.robot import Robot
 from kinematics.urdf import UrdfTree, parse_urdf
 
@@ -113,19 +112,11 @@ _BODIES: weakref.WeakKeyDictionary[Robot, tuple[tuple[int, ...], frozenset[tuple
 def _tree(robot: Robot, urdf: str | None) -> UrdfTree:
     """The parsed URDF: of ``urdf`` when given, else the one the robot was built from.
 
-    ``Robot`` keeps its :class:`~kinematics.urdf.UrdfTree` but has no public accessor for it
-    (nor for parent links), so it is read from the private attribute, with a clear error if it
-    is gone.
+    (:attr:`kinematics.robot.Robot.urdf`).
     """
     if urdf is not None:
         return parse_urdf(urdf, "<urdf text>")
-    tree = getattr(robot, "_tree", None)
-    if not isinstance(tree, UrdfTree):
-        raise RobotDescriptionError(
-            "the robot keeps no parsed URDF to find its adjacent links in; pass it as urdf=",
-            robot.source,
-        )
-    return tree
+    return robot.urdf
 
 
 def _structure(
@@ -175,7 +166,7 @@ def rigid_bodies(robot: Robot, urdf: str | None = None) -> tuple[int, ...]:
         of the bodies' first links.
 
     Raises:
-        RobotDescriptionError: ``urdf`` does not parse, or the robot keeps no parsed URDF.
+        RobotDescriptionError: ``urdf`` does not parse.
     """
     return _structure(robot, urdf)[0]
 
@@ -195,7 +186,7 @@ def self_collision_pairs(robot: Robot, urdf: str | None = None) -> tuple[tuple[i
         Pairs ``(i, j)``, ``i < j``, of indices into :attr:`Robot.link_names`, sorted (``P``).
 
     Raises:
-        RobotDescriptionError: ``urdf`` does not parse, or the robot keeps no parsed URDF.
+        RobotDescriptionError: ``urdf`` does not parse.
     """
     bodies, adjacent = _structure(robot, urdf)
     geometry = robot.collision_geometry()
@@ -246,9 +237,6 @@ def self_collision_spheres(
 
     Returns:
         The pairs; indices refer to the robot's ``S`` spheres (:attr:`Robot.sphere_radii`).
-
-    Raises:
-        RobotDescriptionError: The robot keeps no parsed URDF.
     """
     dtype = robot.dtype if dtype is None else dtype
     device = robot.device if device is None else torch.device(device)

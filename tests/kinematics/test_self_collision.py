@@ -4,7 +4,6 @@ URDF, the sphere distances against a loop, their gradients, and configurations b
 
 from __future__ import annotations
 
-import copy
 import itertools
 import xml.etree.ElementTree as ET
 from importlib import resources
@@ -139,11 +138,7 @@ def test_the_urdf_can_be_given_explicitly(robot: Robot) -> None:
     assert ("arm_link5", "arm_link7") not in pairs and ("arm_link4", "arm_link7") in pairs
     with pytest.raises(RobotDescriptionError, match="not a valid URDF"):
         self_collision_pairs(robot, urdf="<robot")
-    bare = copy.copy(robot)
-    del bare._tree  # a robot that keeps no parsed URDF must be given one
-    with pytest.raises(RobotDescriptionError, match="pass it as urdf="):
-        self_collision_pairs(bare)
-    assert self_collision_pairs(bare, urdf=urdf_text()) == self_collision_pairs(robot)
+    assert robot.urdf.source == robot.source  # the description the robot was built from
 
 
 # ---------------------------------------------------------------------- sphere distances
