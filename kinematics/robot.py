@@ -129,6 +129,7 @@ class Robot:
             the root is a bare frame such as ``world``.
         fingertip_names: The ``F`` fingertip links.
         palm_name: The palm link.
+        urdf: The parsed description it was built from (links, joints, parents).
     """
 
     def __init__(
@@ -144,7 +145,7 @@ class Robot:
         """Use :meth:`default` or :meth:`from_urdf` instead."""
         self.name = tree.name
         self.source = tree.source
-        self._tree = tree
+        self.urdf = tree
         self.arm_joint_names = tuple(arm_joints)
         self.hand_joint_names = tuple(hand_joints)
         self.joint_names = self.arm_joint_names + self.hand_joint_names
@@ -347,11 +348,6 @@ class Robot:
         return self
 
     # ---------------------------------------------------------------- description
-
-    @property
-    def urdf(self) -> UrdfTree:
-        """The parsed description the robot was built from (links, joints, parents)."""
-        return self._tree
 
     @property
     def dtype(self) -> torch.dtype:

@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("scenegen", "kinematics", "torchsym")
-LONG = 700  # lines; kinematics/ is split by another issue
+LONG = 700  # lines
 
 
 def _modules() -> dict[str, Path]:
@@ -108,7 +108,7 @@ def test_no_import_cycle():
     assert cycles == []
 
 
-@pytest.mark.parametrize("pkg", ["scenegen", "torchsym"])
+@pytest.mark.parametrize("pkg", PACKAGES)
 def test_no_module_over_700_lines(pkg):
     long = {
         str(p.relative_to(ROOT)): n

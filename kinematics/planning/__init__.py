@@ -22,8 +22,15 @@ The modules of the package:
 - :mod:`~kinematics.planning.grasp`: grasp frames, hand shapes, the grasp problem,
   :func:`plan_grasp`;
 - :mod:`~kinematics.planning.place`: the place problem, :func:`plan_place`;
+- :mod:`~kinematics.planning.hint`: what a grasp needs to know about the placement that follows
+  (split approaches for a face change);
 - :mod:`~kinematics.planning.pick_place`: :func:`plan_pick_place`, a grasp and a placement that
-  suits it.
+  suits it;
+- :mod:`~kinematics.planning.regrasp`: turning an object onto another face through an
+  intermediate placement (:func:`~kinematics.planning.regrasp.plan_regrasp`);
+- :mod:`~kinematics.planning.goals`: the goals the robot refuses before any motion or does not
+  build (:func:`~kinematics.planning.goals.check_goals`,
+  :func:`~kinematics.planning.goals.goal_problems`).
 
 The optimisers are in :mod:`kinematics.optim`, the damped-least-squares warm start and the start
 configuration (:func:`~kinematics.ik.home_configuration`, re-exported here) in

@@ -61,6 +61,7 @@ from kinematics.planning.costs import (
     smoothness_cost,
     surface_normals,
 )
+from kinematics.planning.hint import PlaceHint, horizontal
 from kinematics.planning.problem import (
     _IGNORE,
     _check_q,
@@ -99,139 +100,21 @@ class _GraspFrame:
     preferred: bool = False
 
 
-_UP = np.array([0.0, 0.0, 1.0])
-
-FACE_TURN = math.radians(10.0)
-"""A target whose up axis is turned more than this from the object's is a face change: the
-grasp is seeded with split approaches (:meth:`_PlaceHint.source_approaches`)."""
-
-
-def _half_extents(obj: SceneObject) -> NDArray[np.float64]:
-    """Half extents of the object along its local axes (a cylinder's axis is z)."""
-    s = obj.shape
-    if isinstance(s, Cylinder):
-        return np.array([s.radius, s.radius, 0.5 * s.height])
-    if isinstance(s, Ball):
-        return np.full(3, s.radius)
-    return np.asarray(s.half_extents(), dtype=np.float64)
-
-
-def _horizontal(v: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    h = np.array([v[0], v[1], 0.0])
-    n = float(np.linalg.norm(h))
-    return None if n < 1e-6 else h / n
-
-
-@dataclasses.dataclass
-class _PlaceHint:
-    """What the grasp needs to know about the placement that follows.
-
-    Attributes:
-        rotations: Equivalent world orientations of the object at the target, ``K x 3 x 3``.
-        approach: A comfortable approach direction at the target, ``3``.
-        free: The shape's orientation does not matter (a ball): every grasp suits.
-    """
-
-    rotations: NDArray[np.float64]
-    approach: NDArray[np.float64]
-    free: bool
-
-    def face_turn(self, obj: SceneObject) -> tuple[float, NDArray[np.float64]]:
-        """The smallest turn of the object's up axis to a target orientation, and that axis.
-
-        Returns:
-            ``(theta, w)``: the angle (radians) between the vertical and the object-frame axis
-            ``w`` that is up at the nearest equivalent target orientation, seen at the pose now.
-        """
-        best, axis = math.pi, np.array([0.0, 0.0, 1.0])
-        for r in self.rotations:
-            w = r.T @ _UP
-            theta = math.acos(max(-1.0, min(1.0, float((obj.rotation @ w)[2]))))
-            if theta < best:
-                best, axis = theta, w
-        return best, axis
-
-    def source_approaches(self, obj: SceneObject, limit: int = 4) -> list[NDArray[np.float64]]:
-        """Approaches at the object's current pose that suit the placement at the target.
-
-        When the object turns onto another face (:meth:`face_turn` above
-        :data:`FACE_TURN`), first the *split* approaches: the hand tilts part of the turn at
-        the grasp and the rest at the release, ``-a = slerp(z, v, lam)`` with ``v`` the
-        object axis that is up at the target (seen now) and ``lam`` the share of the turn made
-        at the grasp: half, and the object's height now over the sum of its heights now and
-        at the target (a tall object is grasped more from the side, so that the hand stays
-        nearer the vertical where the object ends low). Then the approaches that are
-        comfortable ones at the target (pointing down). At most ``limit`` in all.
-        """
-        if self.free:
-            return []
-        out: list[NDArray[np.float64]] = []
-
-        def add(a: NDArray[np.float64]) -> None:
-            a = a / np.linalg.norm(a)
-            if len(out) < limit and all(float(a @ b) < 0.99 for b in out):
-                out.append(a)
-
-        theta, w = self.face_turn(obj)
-        if FACE_TURN < theta < math.radians(150.0):
-            v = obj.rotation @ w
-            k = np.cross(_UP, v)
-            k /= np.linalg.norm(k)
-            half = _half_extents(obj)
-            now, there = float(np.abs(obj.rotation.T @ _UP) @ half), float(np.abs(w) @ half)
-            for lam in (now / (now + there), 0.5):
-                ang = lam * theta
-                add(-(_UP * math.cos(ang) + np.cross(k, _UP) * math.sin(ang)))
-        for r in self.rotations:
-            a = obj.rotation @ r.T @ self.approach
-            if a[2] < -0.3:
-                add(a)
-        return out
-
-    def grasp_centre(
-        self, obj: SceneObject, centre: NDArray[np.float64], tip_radius: float
-    ) -> NDArray[np.float64]:
-        """The grasp centre moved so that the fingertips clear the table at the target too.
-
-        For a face change the centre chosen at the object's pose now (the fingers near its
-        top) may end low at the target: it is moved along the axis that is up at the target
-        until it lies ``tip_radius + 1 cm`` above the object's bottom there (and 5 mm below
-        its top), which is a move across the object's faces now, not up or down.
-        """
-        theta, w = self.face_turn(obj)
-        if self.free or theta <= FACE_TURN:
-            return centre
-        local = obj.rotation.T @ (centre - obj.position)
-        h = float(np.abs(w) @ _half_extents(obj))  # half height at the target
-        height = float(local @ w) + h
-        want = min(max(height, tip_radius + 0.01), 2 * h - 0.005)
-        return obj.position + obj.rotation @ (local + (want - height) * w)
-
-    def penalty(self, obj: SceneObject, approach: Tensor) -> Tensor:
-        """``1 - max_k (R*_k R^T a) . a_good`` for palm approach axes ``B x 3`` (0 for balls)."""
-        if self.free:
-            return approach.new_zeros(approach.shape[0])
-        m = torch.as_tensor(self.rotations @ obj.rotation.T, dtype=approach.dtype)  # K x 3 x 3
-        at_target = torch.einsum("kij,bj->bki", m, approach)
-        good = torch.as_tensor(self.approach, dtype=approach.dtype)
-        return 1.0 - (at_target * good).sum(-1).amax(-1)
-
-
 def _grasp_frames(
     obj: SceneObject,
     base_xy: NDArray[np.float64],
     config: PlannerConfig,
     tip_radius: float,
     extra: Sequence[NDArray[np.float64]] = (),
-    hint: _PlaceHint | None = None,
+    hint: PlaceHint | None = None,
 ) -> list[_GraspFrame]:
     """Candidate grasps chosen by the object's shape: closing axes, both sides, three tilts.
 
     ``extra`` approach directions (those suiting the placement that follows) come first; with
-    a ``hint``, their grasp centre is :meth:`_PlaceHint.grasp_centre`.
+    a ``hint``, their grasp centre is :meth:`PlaceHint.grasp_centre`.
     """
     s = obj.shape
-    out_dir = _horizontal(np.append(obj.position[:2] - base_xy, 0.0))
+    out_dir = horizontal(np.append(obj.position[:2] - base_xy, 0.0))
     if out_dir is None:
         out_dir = np.array([0.0, 1.0, 0.0])
     perp = np.array([-out_dir[1], out_dir[0], 0.0])
@@ -244,7 +127,7 @@ def _grasp_frames(
         if abs(u[2]) > 0.7:  # standing: any horizontal closing axis
             axes = [(perp, 2 * s.radius), (out_dir, 2 * s.radius)]
         else:
-            h = _horizontal(np.cross(u, [0.0, 0.0, 1.0]))
+            h = horizontal(np.cross(u, [0.0, 0.0, 1.0]))
             if h is not None:
                 axes = [(h, 2 * s.radius)]
     else:
@@ -253,7 +136,7 @@ def _grasp_frames(
         for k in range(3):
             if k == up:
                 continue
-            h = _horizontal(r[:, k])
+            h = horizontal(r[:, k])
             if h is not None:
                 axes.append((h, float(2 * half[k])))
     fits = [(c, w) for c, w in axes if w <= config.max_grasp_width]
@@ -522,7 +405,7 @@ def _grasp_seeds(
     obj: SceneObject,
     q_start: Tensor,
     config: PlannerConfig,
-    hint: _PlaceHint | None = None,
+    hint: PlaceHint | None = None,
 ) -> tuple[list[Tensor], Tensor, Tensor]:
     """IK-warm-started seeds of the first grasp stage.
 
@@ -598,12 +481,12 @@ def _grasp_candidates(
     obj: str,
     q_start: Tensor | None,
     config: PlannerConfig,
-    hint: _PlaceHint | None = None,
+    hint: PlaceHint | None = None,
 ) -> Iterator[GraspResult]:
     """Optimise the grasp seeds and yield validated results, best first.
 
     Seeds are ranked by their cost plus, with a placement ``hint``,
-    ``config.place_hint_weight`` times :meth:`_PlaceHint.penalty`. Yields failed results too
+    ``config.place_hint_weight`` times :meth:`PlaceHint.penalty`. Yields failed results too
     (``ok`` false), at most ``config.max_validations`` in all.
     """
     t0 = time.perf_counter()

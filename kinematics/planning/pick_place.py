@@ -21,7 +21,8 @@ from kinematics.errors import PlanningError
 from kinematics.optim import limited_threads
 from kinematics.planning.config import PlannerConfig
 from kinematics.planning.costs import _placement_turns
-from kinematics.planning.grasp import _grasp_candidates, _horizontal, _PlaceHint
+from kinematics.planning.grasp import _grasp_candidates
+from kinematics.planning.hint import PlaceHint, horizontal
 from kinematics.planning.place import _plan_place, _target_clash, _target_rotations
 from kinematics.planning.problem import _robot_as
 from kinematics.planning.records import GraspResult, MotionPlan, PlaceResult
@@ -41,7 +42,7 @@ def _good_approach(
     Straight down in the middle of the workspace, tilted by ``tilt`` away from the robot far
     from it and towards it close to it (where a vertical wrist is beyond or inside the reach).
     """
-    out = _horizontal(np.append(np.asarray(xy[:2]) - base_xy, 0.0))
+    out = horizontal(np.append(np.asarray(xy[:2]) - base_xy, 0.0))
     dist = float(np.linalg.norm(np.asarray(xy[:2]) - base_xy))
     t = tilt if dist > 0.72 else (-tilt if dist < 0.4 else 0.0)
     if out is None:
@@ -108,7 +109,7 @@ def plan_pick_place(
         tried = 0
         base = _robot_as(robot, torch.float64).base_pose[:2, 3].numpy()
         mode, _ = _placement_turns(scene[obj])
-        hint = _PlaceHint(
+        hint = PlaceHint(
             np.stack(_target_rotations(scene[obj], target_pose)),
             _good_approach(target_pose[:2, 3], base, config.tilt),
             mode == "free",

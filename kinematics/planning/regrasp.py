@@ -3,7 +3,7 @@
 One pick-and-place keeps the object rigidly in the hand, so it turns the object only as far as
 the wrist turns between the grasp and the release. Turning a box or a cylinder onto another
 face is a quarter turn about a horizontal axis; the planner seeds such grasps half-way between
-the two orientations (the split approaches of :mod:`kinematics.planning.grasp`), but
+the two orientations (:meth:`~kinematics.planning.hint.PlaceHint.source_approaches`), but
 near other objects, on a support or at the edge of the workspace there is often no room for
 the tilted hand at one of the two ends.
 
