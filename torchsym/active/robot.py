@@ -125,11 +125,13 @@ class RobotSource:
     objects the hand cannot grasp where they are (a tray, a box wider than the hand spans
     across every horizontal axis: :func:`kinematics.planning.goals.graspable`) stay where
     they are. Those with a goal the robot does not build
-    (:func:`kinematics.planning.goals.goal_problems`: out of reach, inside another object,
-    wider than the hand spans, leaning) are left out, and each build records how many were
-    left out and why (:attr:`~torchsym.active.base.Build.left_out_reasons`). Candidates are
-    drawn until ``candidates`` pass (at most :data:`FACE_DRAWS` times as many draws); if none
-    does, the draws are offered as they are.
+    (:func:`kinematics.planning.goals.goal_problems`: out of reach, inside another object, not
+    steady, leaning, wider than the hand spans, no room for the fingers, a face change of an
+    object lower than 5 cm) are left out, and each build records how many were left out and
+    why (:attr:`~torchsym.active.base.Build.left_out_reasons`). Candidates are drawn until
+    ``candidates`` pass (at most :data:`FACE_DRAWS` times as many draws); if none does, the
+    draws are offered as they are. Goals are judged for a :class:`kinematics.robot.Robot`; a
+    stand-in robot with its own ``builder`` is offered every draw.
 
     Raises:
         InputDataError: For ``candidates < 1`` or a start scene without a query.
@@ -298,10 +300,14 @@ class RobotSource:
     def _candidates(self) -> list[Scene]:
         """Fresh re-arrangements of the objects on the table that the robot builds.
 
-        The draws are a seeded stream: stopping early gives the same first scenes.
+        The draws are a seeded stream: stopping early gives the same first scenes. The goals
+        are judged for a :class:`kinematics.robot.Robot` only: a stand-in robot (with its own
+        builder, as in tests) is offered every draw.
         """
         from kinematics.planning.goals import goal_problems, keep_ungraspable
+        from kinematics.robot import Robot
 
+        judge = isinstance(self.robot, Robot)
         name, n, table = self.symbol, self.candidates, self._table()
         seed = robot_candidate_seed(self.seed, self.builds)
         now = {o.name: _resting_face(o) for o in table.objects}
@@ -309,13 +315,14 @@ class RobotSource:
         draws: list[Scene] = []
         self._left_out = []
         for scene in sample_scenes(name, FACE_DRAWS * n, seed=seed, objects=table.objects):
-            scene = keep_ungraspable(table, scene)  # what the hand cannot grasp stays
+            if judge:
+                scene = keep_ungraspable(table, scene)  # what the hand cannot grasp stays
             draws.append(scene)
             if self.keep_faces and not all(
                 _resting_face(o) in (now[o.name], None) for o in scene.objects
             ):
                 continue
-            problems = goal_problems(self.robot, table, scene)
+            problems = goal_problems(self.robot, table, scene) if judge else {}
             if problems:
                 self._left_out.append("; ".join(problems.values()))
                 continue
