@@ -455,15 +455,26 @@ def _learn_with_robot(
         if b is None:
             log.record(rec, _atom(a.symbol, rec.situation))
             continue
+        extra = f", {b.regrasps} regrasps" if b.regrasps else ""
+        extra += f", {b.left_out} candidates left out" if b.left_out else ""
         log.record(
             rec,
             f"{_atom(a.symbol, b.planned)} built in {b.operations} operations "
-            f"({b.failed_operations} failed, {b.seconds:.1f} s), "
-            f"feature error {b.feature_error:.3f}",
+            f"({b.failed_operations} failed{extra}, {b.seconds:.1f} s), "
+            f"feature error {b.feature_error:.3f}"
+            + (f"; first failure: {_clip(b.failures[0], 100)}" if b.failures else ""),
             operations=b.operations,
             failed_operations=b.failed_operations,
             feature_error=b.feature_error,
+            regrasps=b.regrasps,
+            left_out=b.left_out,
+            failures=list(b.failures),
         )
+
+
+def _clip(text: str, n: int) -> str:
+    """``text`` cut to ``n`` characters, ``...`` marking a cut."""
+    return text if len(text) <= n else text[: n - 3] + "..."
 
 
 def _names(
