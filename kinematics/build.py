@@ -414,11 +414,7 @@ def build(
             if not cands:
                 break  # waiting on objects that were given up
             x = max(cands, key=lambda n: (current[n].top_z(), -names.index(n)))
-            avoid = []
-            for n in names:
-                g = goals.object_at_goal(n)
-                lo, hi = g.aabb()
-                avoid.append((lo[:2], hi[:2]))
+            avoid = _footprints(goals, names)
             o = current[x]
             spot = nearest_free_spot(
                 current,
@@ -507,11 +503,13 @@ def _reseeded(planner_config: Any, attempt: int) -> Any:
     return dataclasses.replace(base, generator=int(base.generator) + 7919 * attempt)
 
 
-def _footprints(goals: _Goals, names: tuple[str, ...], x: str) -> list[tuple[Array, Array]]:
-    """The xy bounding boxes of the other objects at their goals."""
+def _footprints(
+    goals: _Goals, names: tuple[str, ...], skip: str | None = None
+) -> list[tuple[Array, Array]]:
+    """The xy bounding boxes of the objects at their goals (but ``skip``'s)."""
     out = []
     for n in names:
-        if n != x:
+        if n != skip:
             lo, hi = goals.object_at_goal(n).aabb()
             out.append((lo[:2], hi[:2]))
     return out

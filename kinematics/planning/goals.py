@@ -140,15 +140,7 @@ def grasp_widths(obj: SceneObject) -> list[float]:
     horizontal extent holds both fingers (:data:`FINGER_FACE`); a tray: none (it is not
     grasped).
     """
-    s = obj.shape
-    if isinstance(s, Ball | Cylinder):
-        return [2.0 * s.radius]
-    if not isinstance(s, Box):
-        return []
-    ext = np.asarray(s.extents, dtype=np.float64)
-    up = int(np.argmax(np.abs(obj.rotation[2])))
-    i, j = (k for k in range(3) if k != up)
-    return [float(ext[m]) for m, n in ((i, j), (j, i)) if ext[n] >= FINGER_FACE]
+    return list(dict.fromkeys(w for _, w, _ in _closing_axes(obj, math.inf)))
 
 
 def graspable(obj: SceneObject, config: PlannerConfig | None = None) -> bool:

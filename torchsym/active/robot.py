@@ -65,9 +65,6 @@ ROBOT_CANDIDATES = 30
 START_SCENES = 200
 """The default start is the first of this many sampled scenes where the symbol holds."""
 
-FLAT_COSINE = math.cos(math.radians(5.0))
-"""An object rests flat on a face when that face's axis is within 5 degrees of vertical."""
-
 
 class BuildResult(Protocol):
     """What a builder returns (:class:`kinematics.build.BuildResult`)."""
@@ -366,12 +363,17 @@ def _copy_state(state: dict[str, Any]) -> dict[str, Any]:
 
 
 def _resting_face(obj: SceneObject) -> int | None:
-    """The local axis that points up (0, 1, 2), ``-1`` if tilted, ``None`` for a ball."""
+    """The local axis that points up (0, 1, 2), ``-1`` if tilted, ``None`` for a ball.
+
+    Tilted: no face axis within :data:`kinematics.planning.goals.FLAT_TOLERANCE` of vertical.
+    """
+    from kinematics.planning.goals import FLAT_TOLERANCE
+
     if isinstance(obj.shape, Ball):
         return None
     up = np.abs(quat_to_matrix(obj.quaternion)[2, :])
     axis = int(np.argmax(up))
-    return axis if up[axis] > FLAT_COSINE else -1
+    return axis if up[axis] > math.cos(FLAT_TOLERANCE) else -1
 
 
 def _with_query(scene: Scene, like: Scene) -> Scene:
