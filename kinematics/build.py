@@ -540,37 +540,24 @@ def _operate(
     steps = getattr(plan, "steps", None)
     kept = steps[0] if steps else plan  # the transfer that is executed now
     target_obj = with_pose(current[x], target_pose)
-    if not plan.success:
+    if plan.success:
+        new, rec = execute(current, plan, x, noise, rng, settle=cfg.settle)
+        d, a = pose_error(new[x], target_obj, cfg.symmetric)
+        ok = not rec.grasp_failed and d <= cfg.accept_position and a <= cfg.accept_rotation
+    else:  # nothing is executed: the scene stays as it is
+        new, rec = current, None
         d, _ = pose_error(current[x], target_obj)
-        op = Operation(
-            object=x,
-            purpose=purpose,
-            target_pose=target_pose,
-            plan_success=False,
-            plan_reason=str(getattr(plan, "reason", "")),
-            grasp_failed=False,
-            planning_seconds=planning,
-            seconds=time.perf_counter() - t0,
-            planned_error=math.nan,
-            target_error=d,
-            success=False,
-            execution=None,
-            plan=kept,
-        )
-        return op, current
-    new, rec = execute(current, plan, x, noise, rng, settle=cfg.settle)
-    d, a = pose_error(new[x], target_obj, cfg.symmetric)
-    ok = not rec.grasp_failed and d <= cfg.accept_position and a <= cfg.accept_rotation
+        ok = False
     op = Operation(
         object=x,
         purpose=purpose,
         target_pose=target_pose,
-        plan_success=True,
+        plan_success=bool(plan.success),
         plan_reason=str(getattr(plan, "reason", "")),
-        grasp_failed=rec.grasp_failed,
+        grasp_failed=rec is not None and rec.grasp_failed,
         planning_seconds=planning,
         seconds=time.perf_counter() - t0,
-        planned_error=rec.position_error,
+        planned_error=math.nan if rec is None else rec.position_error,
         target_error=d,
         success=ok,
         execution=rec,

@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 
 from kinematics.errors import PlanningError
 from kinematics.planning.config import PlannerConfig
-from kinematics.planning.regrasp import FACE_CHANGE, face_turn
+from kinematics.planning.hint import face_turn
+from kinematics.planning.regrasp import FACE_CHANGE
 from kinematics.robot import Robot
 from scenegen.collision import penetrates, penetrations
 from scenegen.poses import equivalent_rotation

@@ -22,13 +22,34 @@ from torch import Tensor
 from scenegen.scene import SceneObject
 from scenegen.shapes import Ball, Cylinder
 
-__all__ = ["FACE_TURN", "PlaceHint", "horizontal"]
+__all__ = ["FACE_TURN", "PlaceHint", "face_turn", "horizontal"]
 
 _UP = np.array([0.0, 0.0, 1.0])
 
 FACE_TURN = math.radians(10.0)
 """A target whose up axis is turned more than this from the object's is a face change: the
 grasp is seeded with split approaches (:meth:`PlaceHint.source_approaches`)."""
+
+
+def face_turn(obj: SceneObject, target_rotation: NDArray[np.float64]) -> float:
+    """How far the object's up axis turns to reach the target orientation (radians).
+
+    The object-frame axis that points up at the target, seen at the object's pose now, against
+    the vertical; 0 for a ball and for any turn about the vertical. ``target_rotation`` should
+    be the equivalent rotation nearest the current one
+    (:func:`scenegen.poses.equivalent_rotation`), as :func:`kinematics.build.build` passes it.
+
+    Args:
+        obj: The object where it is now.
+        target_rotation: Its orientation at the target, ``3 x 3``.
+
+    Returns:
+        The angle in ``[0, pi]``.
+    """
+    if isinstance(obj.shape, Ball):
+        return 0.0
+    v = obj.rotation @ np.asarray(target_rotation).T @ _UP
+    return math.acos(max(-1.0, min(1.0, float(v[2]))))
 
 
 def _half_extents(obj: SceneObject) -> NDArray[np.float64]:
@@ -71,10 +92,9 @@ class PlaceHint:
         """
         best, axis = math.pi, np.array([0.0, 0.0, 1.0])
         for r in self.rotations:
-            w = r.T @ _UP
-            theta = math.acos(max(-1.0, min(1.0, float((obj.rotation @ w)[2]))))
+            theta = face_turn(obj, r)
             if theta < best:
-                best, axis = theta, w
+                best, axis = theta, r.T @ _UP
         return best, axis
 
     def source_approaches(self, obj: SceneObject, limit: int = 4) -> list[NDArray[np.float64]]:

@@ -44,20 +44,19 @@ from numpy.typing import NDArray
 from torch import Tensor
 
 from kinematics.planning.config import PlannerConfig
+from kinematics.planning.hint import face_turn
 from kinematics.planning.pick_place import plan_pick_place
 from kinematics.planning.records import MotionPlan
 from kinematics.robot import Robot
 from scenegen.poses import pose_matrix, with_pose
 from scenegen.scene import Scene, SceneObject
 from scenegen.settle import nearest_free_spot
-from scenegen.shapes import Ball
 from scenegen.transforms import quat_between, quat_to_matrix
 
 __all__ = [
     "FACE_CHANGE",
     "RegraspConfig",
     "RegraspPlan",
-    "face_turn",
     "intermediate_rotation",
     "plan_regrasp",
 ]
@@ -124,27 +123,6 @@ class RegraspPlan:
     def placed_pose(self) -> NDArray[np.float64]:
         """Where the first step releases the object, ``4 x 4`` (NaN when none was planned)."""
         return self.steps[0].placed_pose if self.steps else np.full((4, 4), np.nan)
-
-
-def face_turn(obj: SceneObject, target_rotation: NDArray[np.float64]) -> float:
-    """How far the object's up axis turns to reach the target orientation (radians).
-
-    The object-frame axis that points up at the target, seen at the object's pose now, against
-    the vertical; 0 for a ball and for any turn about the vertical. ``target_rotation`` should
-    be the equivalent rotation nearest the current one
-    (:func:`scenegen.poses.equivalent_rotation`), as :func:`kinematics.build.build` passes it.
-
-    Args:
-        obj: The object where it is now.
-        target_rotation: Its orientation at the target, ``3 x 3``.
-
-    Returns:
-        The angle in ``[0, pi]``.
-    """
-    if isinstance(obj.shape, Ball):
-        return 0.0
-    v = obj.rotation @ np.asarray(target_rotation).T @ _UP
-    return math.acos(max(-1.0, min(1.0, float(v[2]))))
 
 
 def intermediate_rotation(

@@ -265,7 +265,8 @@ def test_a_regrasp_plan_runs_as_a_regrasp_then_the_goal_is_placed():
     next operation, planned from where it landed, places it at the goal."""
     import math
 
-    from kinematics.planning.regrasp import RegraspPlan, face_turn, intermediate_rotation
+    from kinematics.planning.hint import face_turn
+    from kinematics.planning.regrasp import RegraspPlan, intermediate_rotation
     from scenegen.transforms import quat_from_axis_angle
 
     a = box("A", (0.05, 0.06, 0.08), (0.0, 0.0))

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from kinematics.planning.regrasp import face_turn, intermediate_rotation, plan_regrasp
+from kinematics.planning.hint import face_turn
+from kinematics.planning.regrasp import intermediate_rotation, plan_regrasp
 from kinematics.robot import Robot
 from scenegen.scene import Scene, SceneObject
 from scenegen.shapes import Ball, Box, Cylinder
