@@ -6,6 +6,10 @@ fixed seeds; ``data/pins-nodemo.json`` and ``data/session-nodemo-*.jsonl`` the s
 sessions without demo mode. Each
 test reruns the same command or entry point and compares exactly (floats as printed).
 
+The pins were written when every classifier was fitted by Adam; the Newton fit (issue 14) is
+the default now, so these tests run with the ``adam_fit`` fixture (``conftest.py``), and
+``test_experiment_1_small_curves_with_the_newton_fit_are_pinned`` pins the new default.
+
 Experiment 1 is the one deliberate change: its ``R`` runs shared one random generator, so a
 batched run could not equal ``R`` single learners; now run ``r`` has its own generator seeded
 ``seed + r``. Its curves are therefore compared statistically with the old ones.
@@ -35,6 +39,7 @@ def in_tmp(tmp_path, monkeypatch):
     return tmp_path
 
 
+@pytest.mark.usefixtures("adam_fit")
 @pytest.mark.parametrize(
     "args",
     [
@@ -53,6 +58,7 @@ def test_learn_prints_the_pinned_queries(args, in_tmp, capsys):
     assert all(re.search(r" in scene \d+", ln) for ln in lines)
 
 
+@pytest.mark.usefixtures("adam_fit")
 def test_cleanup_writes_the_pinned_rewards_and_runs(in_tmp):
     main(["cleanup", "--runs", "2", "--queries", "4", "--actions", "3", "--transitions", "20",
           "--pool", "200", "--candidates", "20", "--samples", "50", "-o", "cl"])  # fmt: skip
@@ -60,6 +66,7 @@ def test_cleanup_writes_the_pinned_rewards_and_runs(in_tmp):
         assert (in_tmp / "cl" / name).read_text().splitlines() == PINS["cleanup " + name]
 
 
+@pytest.mark.usefixtures("adam_fit")
 def test_robot_experiment_with_the_noisy_builder_is_pinned(in_tmp):
     from torchsym.experiments import run_robot_experiment
 
@@ -98,6 +105,7 @@ def _session(path: Path, kind: str, resume: bool):
     return TeachingSession(prepare(config), config, path, prev, clock=lambda: 0.0, **kw)
 
 
+@pytest.mark.usefixtures("adam_fit")
 @pytest.mark.parametrize("kind", list(SESSIONS))
 def test_a_pinned_session_file_replays_and_a_new_one_writes_the_same_lines(kind, in_tmp):
     pinned = PINS[f"session {kind}"]
@@ -127,12 +135,27 @@ def _timeless(line: str) -> dict:
     return d
 
 
+@pytest.mark.usefixtures("adam_fit")
 def test_experiment_1_small_curves_are_pinned(in_tmp):
     """The new behaviour (run ``r`` seeded ``seed + r``), pinned after the re-cut."""
     main(["experiment", "--symbols", "close,upright", "--runs", "3", "--queries", "4",
           "--test", "200", "--bank", "300", "--candidates", "20", "--references", "20",
           "-o", "e1"])  # fmt: skip
     want = (DATA / "experiment1-small-curves.csv").read_text()
+    assert (in_tmp / "e1" / "curves.csv").read_text() == want
+
+
+def test_experiment_1_small_curves_with_the_newton_fit_are_pinned(in_tmp):
+    """The same experiment with the default fit (Newton steps, issue 14), pinned when it came.
+
+    Against the Adam pins above, 22 of the 24 curve points are the same; the other two
+    (``upright``, local, queries 1 and 4) differ by one test situation in one run: the two fits
+    differ by Adam's convergence error, about ``1e-5`` of the ELBO.
+    """
+    main(["experiment", "--symbols", "close,upright", "--runs", "3", "--queries", "4",
+          "--test", "200", "--bank", "300", "--candidates", "20", "--references", "20",
+          "-o", "e1"])  # fmt: skip
+    want = (DATA / "experiment1-small-curves-newton.csv").read_text()
     assert (in_tmp / "e1" / "curves.csv").read_text() == want
 
 

@@ -9,6 +9,12 @@ the rest of torchsym needs of a model is :class:`LatentPosterior` (``marginals``
 * :mod:`~torchsym.models.gp_classifier`: :class:`GPSymbolClassifier`, a whitened variational
   GP with inducing points at the training inputs, ``E f = W^T m``,
   ``Cov f = k + W^T (S - I) W`` (the maths is in that module's docstring).
+* :mod:`~torchsym.models.newton`: its fit for fixed hyperparameters, natural-gradient and
+  Newton steps on one Gaussian site per label (:func:`fit_sites`), converged in 10-20 steps.
+* :mod:`~torchsym.models.inducing`: beyond :data:`MAX_INDUCING` labels, a fixed-size subset
+  of the inputs as inducing points, by greedy variance (:func:`greedy_variance`).
+* :mod:`~torchsym.models.variational`: the GPyTorch model behind the classifier, its RBF kernel
+  and its Adam fit (for learned hyperparameters).
 * :mod:`~torchsym.models.posterior`: the joint posterior as a GPyTorch ``MultivariateNormal``
   over a covariance operator factorised only on demand, with escalating jitter.
 * :mod:`~torchsym.models.link`: the link ``Phi(f)`` or ``sigmoid(f)``; a logistic model is scored
@@ -36,14 +42,16 @@ from torchsym.models.base import (
     model_dim,
 )
 from torchsym.models.botorch import BoTorchPosterior
-from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.models.gp_classifier import MAX_INDUCING, FitMethod, GPSymbolClassifier
 from torchsym.models.gpytorch import GPyTorchPosterior
+from torchsym.models.inducing import greedy_variance
 from torchsym.models.link import (
     LINKS,
     LOGISTIC_PROBIT_SCALE,
     Link,
     ProbitScaledPosterior,
 )
+from torchsym.models.newton import SiteFit, fit_sites
 from torchsym.models.persistence import load_state
 from torchsym.models.posterior import (
     PosteriorCovariance,
@@ -56,18 +64,23 @@ from torchsym.models.sklearn import SklearnGPCPosterior
 __all__ = [
     "LINKS",
     "LOGISTIC_PROBIT_SCALE",
+    "MAX_INDUCING",
     "BoTorchPosterior",
+    "FitMethod",
     "GPSymbolClassifier",
     "GPyTorchPosterior",
     "LatentPosterior",
     "Link",
     "PosteriorCovariance",
     "ProbitScaledPosterior",
+    "SiteFit",
     "SklearnGPCPosterior",
     "as_latent_posterior",
     "check_features",
     "check_labels",
     "cross_covariance_fn",
+    "fit_sites",
+    "greedy_variance",
     "joint_posterior",
     "load_state",
     "model_batch_shape",

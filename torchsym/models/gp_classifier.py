@@ -37,14 +37,21 @@ between two inputs) and output scale 16, come from a comparison on the samplers'
 ``upright``, ``on`` and ``close``, and learned hyperparameters (Gamma priors) were no better.
 ``learn_hyperparameters=True`` learns them jointly with the variational parameters under
 Gamma priors instead.
+
+Fitting: with fixed hyperparameters by Newton steps on one Gaussian site per label
+(:mod:`torchsym.models.newton`; warm-started from the previous fit when ``X`` extends its
+inputs), with learned ones by Adam (:mod:`torchsym.models.variational`). Beyond
+``max_inducing`` labels the inducing points are that many of the inputs by greedy variance
+(:mod:`torchsym.models.inducing`), and ``W = L^{-1} K_{Zx}`` above is no longer square.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import gpytorch
 import torch
@@ -53,63 +60,31 @@ from torch import Tensor
 
 from torchsym.errors import InputDataError, NotFittedError
 from torchsym.models.base import check_features, check_labels
+from torchsym.models.inducing import greedy_variance
 from torchsym.models.link import Link
+from torchsym.models.newton import SiteFit, fit_sites
 from torchsym.models.persistence import load_state
 from torchsym.models.posterior import joint_posterior
+from torchsym.models.variational import VariationalGP, adam, learned_objective, rbf
 
-__all__ = ["GPSymbolClassifier"]
+logger = logging.getLogger(__name__)
 
+__all__ = ["MAX_INDUCING", "FitMethod", "GPSymbolClassifier"]
 
-class _VariationalGP(gpytorch.models.ApproximateGP):
-    """The GPyTorch model behind :class:`GPSymbolClassifier` (training only)."""
+FitMethod = Literal["auto", "newton", "adam"]
+"""How :meth:`GPSymbolClassifier.fit` optimises: ``"newton"`` (natural-gradient steps on the
+Gaussian sites, :mod:`torchsym.models.newton`; fixed hyperparameters only), ``"adam"`` (gradient
+steps on the variational parameters, and the hyperparameters when learned), ``"auto"`` (Newton
+for fixed hyperparameters, Adam for learned ones)."""
 
-    link: Link = "probit"
+_CHUNK_ELEMENTS = 1 << 21
+"""Kernel entries per chunk of :meth:`GPSymbolClassifier.marginals` (16 MB in float64)."""
 
-    def __init__(
-        self,
-        inducing: Tensor,
-        lengthscale: float,
-        outputscale: float,
-        learn: bool,
-        jitter: float,
-    ) -> None:
-        batch = inducing.shape[:-2]
-        n, d = inducing.shape[-2:]
-        dist = gpytorch.variational.CholeskyVariationalDistribution(n, batch_shape=batch)
-        strategy = gpytorch.variational.VariationalStrategy(
-            self, inducing, dist, learn_inducing_locations=False, jitter_val=jitter
-        )
-        super().__init__(strategy)
-        # q(u) starts at the whitened prior N(0, I), which is what GPyTorch would initialise it
-        # to on its first call; mark it initialised so that a later call (in any mode) does
-        # not reset parameters fitted by the fast path
-        strategy.variational_params_initialized.fill_(1)
-        self.mean_module = gpytorch.means.ZeroMean(batch_shape=batch)
-        if learn:
-            base = gpytorch.kernels.RBFKernel(
-                ard_num_dims=d,
-                batch_shape=batch,
-                lengthscale_prior=gpytorch.priors.GammaPrior(3.0, 3.0 / lengthscale),
-            )
-            self.covar_module = gpytorch.kernels.ScaleKernel(
-                base,
-                batch_shape=batch,
-                outputscale_prior=gpytorch.priors.GammaPrior(2.0, 2.0 / outputscale),
-            )
-        else:
-            base = gpytorch.kernels.RBFKernel(ard_num_dims=d, batch_shape=batch)
-            self.covar_module = gpytorch.kernels.ScaleKernel(base, batch_shape=batch)
-        self.covar_module.to(inducing)  # set the values in the inputs' dtype, not float32
-        self.covar_module.base_kernel.lengthscale = torch.as_tensor(
-            lengthscale, dtype=inducing.dtype
-        )
-        self.covar_module.outputscale = torch.as_tensor(outputscale, dtype=inducing.dtype)
-        if not learn:
-            for p in self.covar_module.parameters():
-                p.requires_grad_(False)
-
-    def forward(self, x: Tensor) -> MultivariateNormal:
-        return MultivariateNormal(self.mean_module(x), self.covar_module(x))
+MAX_INDUCING = 256
+"""Labels up to which the inducing points are the training inputs (exact); beyond it, this many
+chosen by :func:`~torchsym.models.inducing.greedy_variance`. At 256 an exact Newton fit takes
+tens of milliseconds on two cores and grows with the cube of the labels; see
+``docs/performance.md``."""
 
 
 class GPSymbolClassifier(torch.nn.Module):
@@ -132,6 +107,15 @@ class GPSymbolClassifier(torch.nn.Module):
             kept for the old points, an exact continuation, so fewer steps suffice.
         lr: Adam learning rate.
         jitter: Added to the diagonal of ``K_ZZ`` before its Cholesky factor.
+        fit_method: ``"auto"`` (default): Newton steps (:mod:`torchsym.models.newton`) for
+            fixed hyperparameters, Adam for learned ones; ``"newton"`` or ``"adam"`` to choose
+            (Newton needs fixed hyperparameters).
+        tolerance: Newton's convergence test: stop once no member's step moves the site
+            precisions or the (relative) mean by more than this
+            (:func:`~torchsym.models.newton.fit_sites`).
+        max_inducing: Labels up to which the inducing points are the training inputs; beyond,
+            this many of them chosen by greedy variance
+            (:func:`~torchsym.models.inducing.greedy_variance`).
 
     Example:
         >>> import torch
@@ -144,7 +128,11 @@ class GPSymbolClassifier(torch.nn.Module):
     """
 
     chunk_size: int = 512
-    """Inputs per chunk in :meth:`marginals` (bounds memory; results do not depend on it)."""
+    """Most inputs per chunk in :meth:`marginals` (bounds memory; results do not depend on it).
+
+    Fewer where the ``batch x n x chunk`` kernel block would exceed :data:`_CHUNK_ELEMENTS`:
+    the passes over it are memory-bound, and for 1000 batched classifiers a block that stays in
+    cache halved the time of a test rate on 5000 situations."""
 
     link: Link = "probit"
 
@@ -159,6 +147,10 @@ class GPSymbolClassifier(torch.nn.Module):
         lr: float = 0.1,
         jitter: float = 1e-6,
         warm_iterations: int = 80,
+        *,
+        fit_method: FitMethod = "auto",
+        tolerance: float = 1e-7,
+        max_inducing: int = MAX_INDUCING,
     ) -> None:
         super().__init__()
         if outputscale <= 0:
@@ -170,6 +162,18 @@ class GPSymbolClassifier(torch.nn.Module):
             )
         if iterations < 1:
             raise InputDataError(f"iterations must be >= 1, got {iterations}")
+        if fit_method not in ("auto", "newton", "adam"):
+            raise InputDataError(
+                f"fit_method must be 'auto', 'newton' or 'adam', got {fit_method!r}"
+            )
+        if fit_method == "newton" and learn_hyperparameters:
+            raise InputDataError(
+                "fit_method='newton' needs fixed hyperparameters; learned ones take 'adam'"
+            )
+        if not tolerance > 0:
+            raise InputDataError(f"tolerance must be positive, got {tolerance}")
+        if max_inducing < 1:
+            raise InputDataError(f"max_inducing must be >= 1, got {max_inducing}")
         self.config: dict[str, Any] = {
             "lengthscale": None if ls is None else ls.tolist(),
             "outputscale": float(outputscale),
@@ -178,11 +182,18 @@ class GPSymbolClassifier(torch.nn.Module):
             "lr": float(lr),
             "jitter": float(jitter),
             "warm_iterations": int(warm_iterations),
+            "fit_method": fit_method,
+            "tolerance": float(tolerance),
+            "max_inducing": int(max_inducing),
         }
         self.register_buffer("loc", None if loc is None else torch.as_tensor(loc))
         self.register_buffer("scale", None if scale is None else torch.as_tensor(scale))
-        self.gp: _VariationalGP | None = None
+        self.gp: VariationalGP | None = None
         self.likelihood = gpytorch.likelihoods.BernoulliLikelihood()
+        self._exact = True  # inducing points = training inputs (at most max_inducing labels)
+        self._sites: tuple[Tensor, Tensor | None] | None = None
+        self.last_fit: SiteFit | None = None
+        """The last Newton fit's record (sites, ELBO, steps); ``None`` after an Adam fit."""
 
     # ----------------------------------------------------------------- properties
     @property
@@ -210,7 +221,7 @@ class GPSymbolClassifier(torch.nn.Module):
         """Training labels, ``batch x n``."""
         return self._train_y
 
-    def _gp(self) -> _VariationalGP:
+    def _gp(self) -> VariationalGP:
         if self.gp is None:
             raise NotFittedError("GPSymbolClassifier: call fit(X, y) first")
         return self.gp
@@ -224,20 +235,35 @@ class GPSymbolClassifier(torch.nn.Module):
 
     def clone_unfitted(self) -> GPSymbolClassifier:
         """A new, unfitted classifier with the same settings."""
-        c = self.config
-        return GPSymbolClassifier(
-            None
-            if c["lengthscale"] is None
-            else torch.tensor(c["lengthscale"], dtype=torch.float64),
+        return self._from_config(self.config, self.loc, self.scale)
+
+    @classmethod
+    def _from_config(
+        cls, c: dict[str, Any], loc: Tensor | None, scale: Tensor | None
+    ) -> GPSymbolClassifier:
+        ls = c["lengthscale"]
+        return cls(
+            None if ls is None else torch.tensor(ls, dtype=torch.float64),
             c["outputscale"],
             c["learn_hyperparameters"],
-            self.loc,
-            self.scale,
+            loc,
+            scale,
             c["iterations"],
             c["lr"],
             c["jitter"],
-            c["warm_iterations"],
+            c.get("warm_iterations", 80),
+            fit_method=c.get("fit_method", "auto"),
+            tolerance=c.get("tolerance", 1e-7),
+            max_inducing=c.get("max_inducing", MAX_INDUCING),
         )
+
+    @property
+    def fit_method(self) -> Literal["newton", "adam"]:
+        """The optimiser :meth:`fit` uses (``"auto"`` resolved)."""
+        m = self.config["fit_method"]
+        if m == "auto":
+            return "adam" if self.config["learn_hyperparameters"] else "newton"
+        return m
 
     # ----------------------------------------------------------------- fitting
     def fit(self, X: Tensor, y: Tensor) -> GPSymbolClassifier:
@@ -262,7 +288,9 @@ class GPSymbolClassifier(torch.nn.Module):
         check_labels(y, X, "y")
         if X.dim() > 3:
             raise InputDataError(f"X must be n x d or R x n x d, got {tuple(X.shape)}")
-        self._prev_X = getattr(self, "_train_X", None)
+        keep = self._extends(X)
+        prev_sites = getattr(self, "_sites", None) if keep else None
+        prev_q = self._variational_state() if keep and self._exact else None
         self._train_X = X.detach()
         self._train_y = y.detach().to(X.dtype)
         Z = self._standardize(self._train_X)
@@ -272,41 +300,113 @@ class GPSymbolClassifier(torch.nn.Module):
             raise InputDataError(
                 f"lengthscale has {ls.numel()} values, expected 1 or d = {Z.shape[-1]}"
             )
-        warm = self._warm_start_state(X)
-        self.gp = _VariationalGP(
-            Z, ls, c["outputscale"], c["learn_hyperparameters"], c["jitter"]
+        self._exact = Z.shape[-2] <= c["max_inducing"]
+        inducing = Z if self._exact else self._choose_inducing(Z, ls)
+        self.gp = VariationalGP(
+            inducing, ls, c["outputscale"], c["learn_hyperparameters"], c["jitter"]
         ).to(Z)
-        iterations = c["iterations"]
-        if warm is not None:
-            m_old, chol_old = warm
-            vd = self.gp.variational_strategy._variational_distribution
-            k = m_old.shape[-1]
-            with torch.no_grad():
-                vd.variational_mean[..., :k] = m_old
-                vd.chol_variational_covar[..., :k, :k] = chol_old
-            iterations = c["warm_iterations"]
-        self._optimize(iterations)
         self._cache = None
+        self._sites = None
+        self.last_fit = None
+        if self.fit_method == "newton":
+            self._fit_newton(Z, keep, prev_sites)
+        else:
+            iterations = c["iterations"]
+            if prev_q is not None and self._exact and not c["learn_hyperparameters"]:
+                m_old, chol_old = prev_q
+                vd = self.gp.variational_strategy._variational_distribution
+                k = m_old.shape[-1]
+                with torch.no_grad():
+                    vd.variational_mean[..., :k] = m_old
+                    vd.chol_variational_covar[..., :k, :k] = chol_old
+                iterations = c["warm_iterations"]
+            self._optimize(Z, iterations)
         return self
 
-    def _warm_start_state(self, X: Tensor) -> tuple[Tensor, Tensor] | None:
-        """The previous fit's ``(m, chol S)`` if ``X`` extends its training inputs.
+    def _extends(self, X: Tensor) -> int:
+        """How many leading labels ``X`` shares with the previous fit's inputs (0: none).
 
-        With whitening, ``f_Z = L u`` and the Cholesky factor of the extended ``K_ZZ`` keeps
-        the old factor as its leading block, so the old whitened ``q(u)`` stays valid for the
-        old points and the new points start at their prior ``N(0, I)``: an exact continuation.
-        Only for fixed hyperparameters (learned ones change ``L``).
+        With fixed hyperparameters a fit extending the previous training set starts from the
+        previous solution: Newton from the previous sites (the new labels at their prior),
+        Adam (exact inducing points only) from the previous ``q(u)``, whose whitened values
+        stay valid for the old points because the Cholesky factor of the extended ``K_ZZ``
+        keeps the old factor as its leading block.
         """
-        if self.gp is None or self.config["learn_hyperparameters"]:
-            return None
-        old = getattr(self, "_prev_X", None)
-        if old is None or old.shape[:-2] != X.shape[:-2] or old.shape[-1] != X.shape[-1]:
-            return None
+        old = getattr(self, "_train_X", None)
+        if self.gp is None or self.config["learn_hyperparameters"] or old is None:
+            return 0
+        if old.shape[:-2] != X.shape[:-2] or old.shape[-1] != X.shape[-1]:
+            return 0
         k = old.shape[-2]
         if k > X.shape[-2] or not torch.equal(X[..., :k, :].to(old), old):
-            return None
-        vd = self.gp.variational_strategy._variational_distribution
+            return 0
+        return k
+
+    def _variational_state(self) -> tuple[Tensor, Tensor]:
+        vd = self._gp().variational_strategy._variational_distribution
         return vd.variational_mean.detach().clone(), vd.chol_variational_covar.detach().clone()
+
+    def _choose_inducing(self, Z: Tensor, ls: Tensor) -> Tensor:
+        """``max_inducing`` of the standardised inputs by greedy variance, ``batch x M x d``."""
+        c = self.config
+        log_s2 = torch.tensor(math.log(c["outputscale"]), dtype=Z.dtype, device=Z.device)
+
+        def kern(A: Tensor, B: Tensor) -> Tensor:
+            return rbf(A / ls, B / ls, log_s2)
+
+        index, _ = greedy_variance(Z, kern, c["max_inducing"], c["jitter"])
+        return torch.gather(Z, -2, index.unsqueeze(-1).expand(*index.shape, Z.shape[-1]))
+
+    def _projection(self, L: Tensor, Z: Tensor) -> tuple[Tensor, Tensor]:
+        """``W = L^{-1} K_{ZX}`` (``batch x M x n``) and the prior variance left (``batch x n``).
+
+        With the training inputs as inducing points ``W = L^T`` and what is left is the
+        jitter, as GPyTorch's variational strategy has it.
+        """
+        jitter = self.config["jitter"]
+        if self._exact:
+            return L.transpose(-1, -2), torch.full((), jitter, dtype=L.dtype, device=L.device)
+        inducing = self._gp().variational_strategy.inducing_points
+        W = torch.linalg.solve_triangular(L, self.kernel(inducing, Z), upper=False)
+        s2 = self._gp().covar_module.outputscale[..., None]
+        return W, (s2 + jitter - (W * W).sum(-2)).clamp(min=jitter)
+
+    def _quadrature(self, like: Tensor) -> tuple[Tensor, Tensor]:
+        """GPyTorch's Gauss-Hermite nodes and weights / sqrt(pi), in ``like``'s dtype, ``Q``."""
+        quad = self.likelihood.quadrature
+        return quad.locations.to(like), quad.weights.to(like) / math.sqrt(math.pi)
+
+    def _fit_newton(
+        self, Z: Tensor, keep: int, prev_sites: tuple[Tensor, Tensor | None] | None
+    ) -> None:
+        gp = self._gp()
+        y = self._train_y
+        with torch.no_grad():
+            L = self._chol(gp.variational_strategy.inducing_points)
+            W, d = self._projection(L, Z)
+            lam = m = None
+            if prev_sites is not None:
+                lam = torch.zeros_like(y)
+                lam[..., :keep] = prev_sites[0]
+                if self._exact and prev_sites[1] is not None:
+                    m = y.new_zeros(W.shape[:-1])
+                    m[..., :keep] = prev_sites[1]
+            c = self.config
+            res = fit_sites(W, d, y, self._quadrature(y), lam=lam, m=m, tol=c["tolerance"])
+            if not res.converged:
+                logger.warning(
+                    "GPSymbolClassifier.fit: Newton steps stopped at %d without meeting "
+                    "tolerance %g",
+                    res.iterations,
+                    c["tolerance"],
+                )
+            vd = gp.variational_strategy._variational_distribution
+            vd.variational_mean.copy_(res.m)
+            vd.chol_variational_covar.copy_(res.chol)
+        self._sites = (res.lam, res.m if self._exact else None)
+        self.last_fit = res
+        gp.eval()
+        self.likelihood.eval()
 
     def _lengthscale(self, Z: Tensor) -> Tensor:
         """The configured lengthscale, or the default ``sqrt(d)`` for inputs ``Z``."""
@@ -315,44 +415,19 @@ class GPSymbolClassifier(torch.nn.Module):
             return torch.full((), Z.shape[-1] ** 0.5, dtype=Z.dtype, device=Z.device)
         return torch.tensor(v, dtype=Z.dtype, device=Z.device)
 
-    def _optimize(self, iterations: int) -> None:
+    def _optimize(self, Z_all: Tensor, iterations: int) -> None:
         gp = self._gp()
-        Z = gp.variational_strategy.inducing_points
         y = self._train_y
-        gp.train()
-        self.likelihood.train()
-        params = [p for p in gp.parameters() if p.requires_grad]
-        opt = torch.optim.Adam(params, lr=self.config["lr"])
         if self.config["learn_hyperparameters"]:
-            n = y.shape[-1]
-            mll = gpytorch.mlls.VariationalELBO(
-                self.likelihood, gp, num_data=n, combine_terms=False
-            )
-
-            def objective() -> Tensor:
-                # per-member likelihood and KL terms, plus the log prior of every member's
-                # hyperparameters once (VariationalELBO would add the sum over all members'
-                # priors to each member's ELBO, counting them R times in a batch)
-                ell, kl = mll(gp(Z), y)[:2]
-                log_prior = sum(
-                    prior.log_prob(closure(module)).sum()
-                    for _, module, prior, closure, _ in gp.named_priors()
-                )
-                return (ell - kl).sum() + log_prior / n
-
+            objective = learned_objective(gp, self.likelihood, Z_all, y)
         else:
             # fixed kernel: K_ZZ and its Cholesky factor are constants, so the ELBO is a cheap
             # function of (m, chol S) alone; GPyTorch's VariationalELBO with an exact log Phi
             with torch.no_grad():
-                L = self._chol(Z)
-            objective = lambda: self.elbo_fixed(L, y).sum()  # noqa: E731
-        for _ in range(iterations):
-            opt.zero_grad(set_to_none=True)
-            loss = -objective()
-            loss.backward()
-            opt.step()
-        gp.eval()
-        self.likelihood.eval()
+                L = self._chol(gp.variational_strategy.inducing_points)
+                W, d = self._projection(L, Z_all)
+            objective = lambda: (self._elbo(W, d, y) / y.shape[-1]).sum()  # noqa: E731
+        adam(gp, self.likelihood, objective, iterations, self.config["lr"])
 
     def _chol(self, Z: Tensor) -> Tensor:
         kzz = self.kernel(Z, Z)
@@ -362,38 +437,43 @@ class GPSymbolClassifier(torch.nn.Module):
     def elbo_fixed(self, L: Tensor, y: Tensor) -> Tensor:
         """The ELBO per data point, as GPyTorch's ``VariationalELBO`` computes it (exact log Phi).
 
-        With inducing points at the training inputs and whitening, ``q(f) = N(L m, L S L^T)``
-        at the training inputs; the expected log-likelihood uses GPyTorch's Gauss–Hermite
+        With whitening and ``W = L^{-1} K_{ZX}``, ``q(f) = N(W^T m, W^T S W + D)`` at the
+        training inputs (``W = L^T`` and ``D`` the jitter when the inducing points are the
+        training inputs); the expected log-likelihood uses GPyTorch's Gauss–Hermite
         quadrature of ``log Phi((2y - 1) f)`` and the KL term is that of ``N(m, S)`` from
         ``N(0, I)``.
 
         Args:
-            L: Cholesky factor of ``K_ZZ + jitter I``, ``batch x n x n``.
+            L: Cholesky factor of ``K_ZZ + jitter I``, ``batch x M x M``.
             y: Labels, ``batch x n``.
 
         Returns:
             The ELBO divided by ``n``, shape ``batch``.
         """
+        W, d = self._projection(L, self._standardize(self._train_X))
+        return self._elbo(W, d, y) / y.shape[-1]
+
+    def _elbo(self, W: Tensor, d: Tensor, y: Tensor) -> Tensor:
+        """The ELBO (summed over labels) at the current ``q(u)``, differentiable in it."""
         vd = self._gp().variational_strategy._variational_distribution
         m = vd.variational_mean
         C = torch.tril(vd.chol_variational_covar)
-        n = y.shape[-1]
-        mean = (L @ m.unsqueeze(-1)).squeeze(-1)
-        LC = L @ C
-        var = (LC * LC).sum(-1) + self.config["jitter"]
+        M = m.shape[-1]
+        Wt = W.transpose(-1, -2)  # L itself when the inducing points are the training inputs
+        mean = (Wt @ m.unsqueeze(-1)).squeeze(-1)
+        WtC = Wt @ C
+        var = (WtC * WtC).sum(-1) + d
         sign = 2.0 * y - 1.0
         # as BernoulliLikelihood.expected_log_prob: Gauss-Hermite quadrature (GPyTorch's own
         # nodes and weights) of log Phi((2y - 1) f), with torch's log_ndtr in place of
         # GPyTorch's log_normal_cdf (the same function, several times faster under autograd)
-        quad = self.likelihood.quadrature
+        nodes, weights = self._quadrature(mean)
         shape = (-1,) + (1,) * mean.dim()
-        nodes = quad.locations.to(mean).reshape(shape)
-        weights = quad.weights.to(mean).reshape(shape) / math.sqrt(math.pi)
-        fs = torch.sqrt(2.0 * var) * nodes + mean
-        ell = (weights * torch.special.log_ndtr(fs * sign)).sum(0).sum(-1)
+        fs = torch.sqrt(2.0 * var) * nodes.reshape(shape) + mean
+        ell = (weights.reshape(shape) * torch.special.log_ndtr(fs * sign)).sum(0)
         diag = torch.diagonal(C, dim1=-2, dim2=-1)
-        kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - n - 2 * diag.abs().log().sum(-1))
-        return (ell - kl) / n
+        kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - M - 2 * diag.abs().log().sum(-1))
+        return ell.sum(-1) - kl
 
     def kernel(self, A: Tensor, B: Tensor) -> Tensor:
         """The kernel ``s2 exp(-|a - b|^2_ls / 2)`` on standardised inputs.
@@ -405,15 +485,8 @@ class GPSymbolClassifier(torch.nn.Module):
         Returns:
             ``batch x N x K`` (``N x K`` when both inputs and the kernel are unbatched).
         """
-        k = self._gp().covar_module
-        A, B = self._scaled(A), self._scaled(B)
-        # -|a - b|^2 / 2 + log s2 = a.b - (|a|^2 / 2 - log s2) - |b|^2 / 2: one matrix product
-        # (a shared 2-D input meets all batch members in one product, not a copy per member),
-        # then passes in place, capped at log s2 (the value at a = b) against round-off
-        log_s2 = k.outputscale.log()[..., None, None]
-        t = (A @ B.transpose(-1, -2)) - (0.5 * (A * A).sum(-1, keepdim=True) - log_s2)
-        t.sub_(0.5 * (B * B).sum(-1).unsqueeze(-2))
-        return t.clamp_(max=log_s2).exp_()
+        log_s2 = self._gp().covar_module.outputscale.log()[..., None, None]
+        return rbf(self._scaled(A), self._scaled(B), log_s2)
 
     def _scaled(self, X: Tensor) -> Tensor:
         """Inputs divided by the lengthscales; a shared one when hyperparameters are fixed."""
@@ -477,7 +550,9 @@ class GPSymbolClassifier(torch.nn.Module):
         means, variances = [], []
         with torch.no_grad():
             # chunks of inputs keep the batch x n x chunk temporaries small (memory bound)
-            for Xc in X.split(self.chunk_size, dim=-2):
+            per = torch.broadcast_shapes(X.shape[:-2], a.shape[:-1]).numel() * a.shape[-1]
+            chunk = min(self.chunk_size, max(16, _CHUNK_ELEMENTS // max(1, per)))
+            for Xc in X.split(chunk, dim=-2):
                 k = self.kernel(Z, Xc)  # batch x n x chunk
                 means.append((a.unsqueeze(-2) @ k).squeeze(-2))
                 if variance:
@@ -513,13 +588,16 @@ class GPSymbolClassifier(torch.nn.Module):
         """
         X2 = self._prepare(X2, "X2")
         Z, _, _, _, _, B = self._terms()
+        # the inputs divided by the lengthscales once, not at every call
+        log_s2 = self._gp().covar_module.outputscale.log()[..., None, None]
+        Zs, X2s = self._scaled(Z), self._scaled(X2)
         with torch.no_grad():
-            Bk2 = B @ self.kernel(Z, X2)  # batch x n x K
+            Bk2 = B @ rbf(Zs, X2s, log_s2)  # batch x n x K
 
         def cov(X1: Tensor) -> Tensor:
-            X1 = self._prepare(X1, "X1")
+            X1s = self._scaled(self._prepare(X1, "X1"))
             with torch.no_grad():
-                return self.kernel(X1, X2) + self.kernel(Z, X1).transpose(-1, -2) @ Bk2
+                return rbf(X1s, X2s, log_s2) + rbf(Zs, X1s, log_s2).transpose(-1, -2) @ Bk2
 
         return cov
 
@@ -593,24 +671,15 @@ class GPSymbolClassifier(torch.nn.Module):
         if d.get("format") != "torchsym.GPSymbolClassifier/1":
             raise InputDataError("not a GPSymbolClassifier state")
         c = d["config"]
-        clf = cls(
-            None
-            if c["lengthscale"] is None
-            else torch.tensor(c["lengthscale"], dtype=torch.float64),
-            c["outputscale"],
-            c["learn_hyperparameters"],
-            d["loc"],
-            d["scale"],
-            c["iterations"],
-            c["lr"],
-            c["jitter"],
-            c.get("warm_iterations", 80),
-        )
+        clf = cls._from_config(c, d["loc"], d["scale"])
         X, y = d["train_X"], d["train_y"]
         clf._train_X, clf._train_y = X, y
         Z = clf._standardize(X)
-        clf.gp = _VariationalGP(
-            Z,
+        # the inducing points as saved (a greedy-variance subset beyond max_inducing labels)
+        inducing = d["gp"].get("variational_strategy.inducing_points", Z)
+        clf._exact = inducing.shape[-2] == Z.shape[-2]
+        clf.gp = VariationalGP(
+            inducing,
             clf._lengthscale(Z),
             c["outputscale"],
             c["learn_hyperparameters"],

@@ -107,7 +107,9 @@ def _gpytorch_elbo(clf, y):
 @pytest.mark.parametrize("batch", [(), (3,)])
 def test_elbo_fixed_equals_gpytorch_variational_elbo(outputscale, iterations, batch):
     X, y = _data(n=15, batch=batch, seed=2)
-    clf = GPSymbolClassifier(lengthscale=1.0, outputscale=outputscale, iterations=iterations)
+    clf = GPSymbolClassifier(
+        lengthscale=1.0, outputscale=outputscale, iterations=iterations, fit_method="adam"
+    )
     clf.fit(X, y)
     Z = clf.gp.variational_strategy.inducing_points
     with torch.no_grad():
@@ -137,7 +139,9 @@ def test_elbo_fixed_at_the_prior(outputscale):
     scipy_integrate = pytest.importorskip("scipy.integrate")
     special = pytest.importorskip("scipy.special")
     X, y = _data(n=10, seed=3)
-    clf = GPSymbolClassifier(outputscale=outputscale, iterations=1, lr=0.0).fit(X, y)
+    clf = GPSymbolClassifier(outputscale=outputscale, iterations=1, lr=0.0, fit_method="adam").fit(
+        X, y
+    )
     Z = clf.gp.variational_strategy.inducing_points
     with torch.no_grad():
         e = clf.elbo_fixed(clf._chol(Z), y)
@@ -198,23 +202,28 @@ def test_learns_a_separable_problem(d):
     assert train_acc > 0.9, train_acc
 
 
-def test_batched_fit_equals_independent_fits():
+@pytest.mark.parametrize(("method", "atol"), [("adam", 1e-10), ("newton", 1e-5)])
+def test_batched_fit_equals_independent_fits(method, atol):
     """Adam is elementwise and the batch members have disjoint parameters, so the gradient of
-    the summed loss is each member's own gradient: the updates are the same."""
+    the summed loss is each member's own gradient: the updates are the same. Newton's line
+    search is per member, but a batch steps until every member has converged: a member alone
+    stops sooner, within the tolerance."""
     X, y = _data(n=25, batch=(4,), seed=1)
     Xt = _test_points(n=30, batch=(4,))
-    b = GPSymbolClassifier(iterations=60).fit(X, y)
+    b = GPSymbolClassifier(iterations=60, fit_method=method).fit(X, y)
     assert b.batch_shape == (4,)
     pb = b.predict_proba(Xt)
     assert pb.shape == (4, 30)
     vb = b.gp.variational_strategy._variational_distribution
     for r in range(4):
-        c = GPSymbolClassifier(iterations=60).fit(X[r], y[r])
+        c = GPSymbolClassifier(iterations=60, fit_method=method).fit(X[r], y[r])
         assert c.batch_shape == ()
-        assert_close(pb[r], c.predict_proba(Xt[r]), atol=1e-10, rtol=0)
+        assert_close(pb[r], c.predict_proba(Xt[r]), atol=atol, rtol=0)
         vc = c.gp.variational_strategy._variational_distribution
-        assert_close(vb.variational_mean[r], vc.variational_mean, atol=1e-10, rtol=0)
-        assert_close(vb.chol_variational_covar[r], vc.chol_variational_covar, atol=1e-10, rtol=0)
+        assert_close(vb.variational_mean[r], vc.variational_mean, atol=10 * atol, rtol=0)
+        assert_close(
+            vb.chol_variational_covar[r], vc.chol_variational_covar, atol=10 * atol, rtol=0
+        )
 
 
 def test_batched_fit_of_identical_data_and_shared_inputs():

@@ -1,0 +1,260 @@
+r"""The fixed-kernel variational fit: natural-gradient (Newton) steps on Gaussian sites.
+
+With the kernel's hyperparameters fixed, fitting :class:`~torchsym.models.GPSymbolClassifier`
+is a small concave problem in the whitened variational Gaussian ``q(u) = N(m, S)``. With
+``W = L^{-1} K_{Zx}`` (``M x n``: ``L = chol(K_ZZ)``, ``M`` inducing points, ``n`` labels) the
+latent marginals at the training inputs are ``mu = W^T m`` and ``s2 = d + diag(W^T S W)``
+(``d`` the prior variance the inducing points do not explain, the jitter when they are the
+training inputs), and the ELBO is
+
+.. math::
+
+    \mathcal{L}(m, S) = \sum_i E_{N(\mu_i, s^2_i)}[\log \Phi(y_i f)] - KL(N(m, S) \| N(0, I)).
+
+Its stationary point has ``S^{-1} = I + W \Lambda W^T`` for a diagonal ``Lambda``: one
+Gaussian site precision ``lambda_i`` per label (Opper & Archambeau, 2009), and
+``m = W dE/dmu``. :func:`fit_sites` ascends the ELBO by block steps, each with a backtracking
+line search per batch member so that the ELBO never decreases:
+
+1. *covariance*: at the current marginals, with ``h = dE/ds2`` (not positive: ``log Phi`` is
+   concave), the fixed-point step ``lambda <- -2 h`` (the natural-gradient step in ``S``);
+2. *mean*: for that ``S``, the Newton step ``m <- m + S (W g - m)`` with ``g = dE/dmu``: the
+   natural gradient in ``m``, and the exact Newton step once ``lambda`` has converged, since
+   ``-2 h`` is the expected curvature of ``log Phi`` (Price's theorem).
+
+It stops when no member's sites and mean moved over a step by more than ``tol`` (``lambda``
+absolutely, ``m`` relative to its largest entry). The mean converges quadratically and the
+covariance fixed point linearly, by a factor of about 3 per step on the symbols' problems:
+10-20 steps from the prior to the default ``tol = 1e-7`` (the ELBO is then within round-off of
+its maximum and the predictive probabilities within about ``1e-8`` of the fixed point), fewer
+from a warm start: sites are per label and do not
+depend on the inducing points, so a fit extending the previous labels starts from the previous
+sites (the new labels at ``lambda = 0``, their prior) and, with the training inputs as
+inducing points, from the previous mean (an exact continuation). One step costs one Cholesky
+factorisation of an ``M x M`` matrix per member and matrix products with ``W``. (The joint
+natural-gradient step of Khan & Lin, 2017, updating both blocks at once, oscillates here: the
+large prior variance of the symbols' kernels couples the mean to the variances.)
+
+The expectations use the same Gauss-Hermite quadrature as
+:meth:`~torchsym.models.GPSymbolClassifier.elbo_fixed` (GPyTorch's nodes), so the optimum is the
+one Adam reaches on that function.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+from torch import Tensor
+
+__all__ = ["SiteFit", "expected_log_phi", "fit_sites"]
+
+_SQRT_2PI_LOG = 0.5 * math.log(2.0 * math.pi)
+_SQRT_HALF = math.sqrt(0.5)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SiteFit:
+    """The result of :func:`fit_sites`.
+
+    Attributes:
+        lam: Site precisions ``lambda``, ``batch x n`` (non-negative).
+        m: Whitened variational mean, ``batch x M``.
+        chol: Lower Cholesky factor of the whitened covariance ``S``, ``batch x M x M``.
+        elbo: The ELBO (a sum over the labels, not divided by ``n``), ``batch``.
+        iterations: Steps taken.
+        converged: Whether every member met the tolerance within the step budget.
+    """
+
+    lam: Tensor
+    m: Tensor
+    chol: Tensor
+    elbo: Tensor
+    iterations: int
+    converged: bool
+
+
+def expected_log_phi(
+    mean: Tensor, var: Tensor, sign: Tensor, nodes: Tensor, weights: Tensor
+) -> tuple[Tensor, Tensor, Tensor]:
+    """``E[log Phi(sign f)]`` for ``f ~ N(mean, var)`` and its derivatives, by quadrature.
+
+    Args:
+        mean: Latent means, ``batch x n``.
+        var: Latent variances, ``batch x n``.
+        sign: ``2 y - 1`` in {-1, 1}, ``batch x n``.
+        nodes: Gauss-Hermite nodes, ``Q``.
+        weights: Their weights divided by ``sqrt(pi)`` (summing to 1), ``Q``.
+
+    Returns:
+        ``(e, de/dmean, de/dvar)``, each ``batch x n``: the quadrature and its exact
+        derivatives, so that the fit's fixed point is the maximum of the very ELBO the line
+        search evaluates. (By Price's theorem ``de/dvar`` is ``E[d2/df2 log Phi] / 2 <= 0``;
+        the quadrature of that form differs from the quadrature's derivative by up to 1%
+        at large variances, enough to stall a fit that mixed the two.)
+    """
+    shape = (-1,) + (1,) * mean.dim()
+    x = nodes.to(mean).reshape(shape)
+    w = weights.to(mean).reshape(shape)
+    sd = torch.sqrt(2.0 * var)
+    t = (sd * x + mean) * sign  # Q x batch x n
+    log_cdf = _log_ndtr(t)
+    # inverse Mills ratio r(t) = phi(t) / Phi(t) = d/dt log Phi(t)
+    wr = w * torch.exp(-0.5 * t * t - _SQRT_2PI_LOG - log_cdf)
+    e = (w * log_cdf).sum(0)
+    g = sign * wr.sum(0)
+    h = sign * (wr * x).sum(0) / sd
+    return e, g, h
+
+
+def _log_ndtr(t: Tensor) -> Tensor:
+    """``log Phi(t)``, elementwise.
+
+    ``log(erfc(-t / sqrt 2) / 2)`` (a third of ``log_ndtr``'s time; ``erfc`` keeps its relative
+    accuracy in the lower tail, where torch's ``ndtr`` goes to 0 below ``t = -8``) where
+    ``Phi(t)`` is far from underflow, torch's ``log_ndtr`` below ``t = -10``; the two agree to
+    round-off.
+    """
+    out = torch.special.erfc(t * -_SQRT_HALF).mul_(0.5).log_()
+    low = t < -10.0
+    if bool(low.any()):
+        out[low] = torch.special.log_ndtr(t[low])
+    return out
+
+
+class _Covariance:
+    """``S = (I + W diag(lam) W^T)^{-1}`` and what the ELBO needs of it, for given sites."""
+
+    def __init__(self, W: Tensor, d: Tensor, lam: Tensor) -> None:
+        M = W.shape[-2]
+        eye = torch.eye(M, dtype=W.dtype, device=W.device)
+        P = eye + (W * lam.unsqueeze(-2)) @ W.transpose(-1, -2)
+        R = torch.linalg.cholesky(P)  # P = R R^T, S = R^-T R^-1
+        Ri = torch.linalg.solve_triangular(R, eye.expand_as(R), upper=False)
+        self.S = Ri.transpose(-1, -2) @ Ri
+        self.var = d + ((self.S @ W) * W).sum(-2)
+        log_det_p = 2.0 * torch.diagonal(R, dim1=-2, dim2=-1).log().sum(-1)
+        # the KL of N(m, S) from N(0, I) without its 0.5 |m|^2
+        self.kl = 0.5 * ((Ri * Ri).sum((-1, -2)) - M + log_det_p)
+        self.lam = lam
+
+    def take(self, keep: Tensor) -> _Covariance:
+        """The members ``keep`` (an index into the batch)."""
+        new = object.__new__(_Covariance)
+        new.S, new.var, new.kl = self.S[keep], self.var[keep], self.kl[keep]
+        new.lam = self.lam[keep]
+        return new
+
+
+def _where(mask: Tensor, a: Tensor, b: Tensor) -> Tensor:
+    return torch.where(mask.reshape(mask.shape + (1,) * (a.dim() - mask.dim())), a, b)
+
+
+def fit_sites(
+    W: Tensor,
+    d: Tensor,
+    y: Tensor,
+    quadrature: tuple[Tensor, Tensor],
+    *,
+    lam: Tensor | None = None,
+    m: Tensor | None = None,
+    tol: float = 1e-7,
+    max_iterations: int = 100,
+    max_halvings: int = 30,
+) -> SiteFit:
+    """Maximise the fixed-kernel ELBO by covariance and Newton mean steps.
+
+    Args:
+        W: ``L^{-1} K_{Zx}``, ``batch x M x n``.
+        d: Prior variance at the training inputs the inducing points leave, ``batch x n``
+            (or broadcastable).
+        y: Labels in {0, 1}, ``batch x n``.
+        quadrature: Gauss-Hermite ``(nodes, weights / sqrt(pi))``, each ``Q``.
+        lam: Starting site precisions, ``batch x n`` (default zeros: the prior).
+        m: Starting whitened mean, ``batch x M`` (default zeros).
+        tol: Stop when no member's step moved ``lambda`` by more than ``tol`` or ``m`` by more
+            than ``tol * (1 + max |m|)``; at least ``1e4`` times the dtype's machine epsilon
+            (``1.2e-3`` in float32).
+        max_iterations: Step budget.
+        max_halvings: Line-search halvings per block step.
+
+    Returns:
+        A :class:`SiteFit`; ``converged`` is ``False`` if the budget ran out first.
+    """
+    batch = torch.broadcast_shapes(W.shape[:-2], y.shape[:-1])
+    M, n = W.shape[-2:]
+    B = math.prod(batch)
+    # members as one flat batch; those that converge leave it (the rest keep stepping)
+    W = W.expand(*batch, M, n).reshape(B, M, n)
+    d = torch.as_tensor(d, dtype=W.dtype, device=W.device).expand(*batch, n).reshape(B, n)
+    sign = (2.0 * y - 1.0).expand(*batch, n).reshape(B, n)
+    lam = W.new_zeros(B, n) if lam is None else lam.expand(*batch, n).reshape(B, n).clone()
+    m = W.new_zeros(B, M) if m is None else m.expand(*batch, M).reshape(B, M).clone()
+    eps = torch.finfo(W.dtype).eps
+    tol = max(tol, 1e4 * eps)
+    active = torch.arange(B, device=W.device)
+
+    def value(m: Tensor, cov: _Covariance) -> tuple[Tensor, Tensor, Tensor]:
+        """ELBO, ``dE/dmu`` and ``dE/ds2`` at ``(m, S)`` for the active members."""
+        mean = (m.unsqueeze(-2) @ W).squeeze(-2)
+        e, g, h = expected_log_phi(mean, cov.var, sign, *quadrature)
+        return e.sum(-1) - cov.kl - 0.5 * (m * m).sum(-1), g, h
+
+    cov = _Covariance(W, d, lam)
+    elbo, g, h = value(m, cov)
+    out_lam, out_m, out_elbo, out_S = lam, m, elbo.clone(), cov.S.clone()
+    steps = 0
+    while steps < max_iterations and active.numel():
+        steps += 1
+        lam_start, m_start = lam, m
+        floor = elbo - 100 * eps * (1.0 + elbo.abs())  # a step may lose round-off, no more
+        # 1. covariance: lambda towards -2 h, halved where the ELBO would drop
+        target, t = (-2.0 * h).clamp(min=0.0), torch.ones_like(elbo)
+        for _ in range(max_halvings):
+            new_cov = _Covariance(W, d, lam + t.unsqueeze(-1) * (target - lam))
+            new = value(m, new_cov)
+            worse = new[0] < floor
+            if not bool(worse.any()):
+                break
+            t = torch.where(worse, 0.5 * t, t)
+        else:  # no ascent at the smallest step (round-off at the optimum): keep the old sites
+            new_cov = _Covariance(W, d, torch.where(worse.unsqueeze(-1), lam, new_cov.lam))
+            new = value(m, new_cov)
+        cov, lam = new_cov, new_cov.lam
+        elbo, g, h = new
+        floor = torch.minimum(floor, elbo)
+        # 2. mean: the Newton step S (W g - m), halved where the ELBO would drop
+        delta = (cov.S @ ((W @ g.unsqueeze(-1)).squeeze(-1) - m).unsqueeze(-1)).squeeze(-1)
+        t = torch.ones_like(elbo)
+        for _ in range(max_halvings):
+            m_t = m + t.unsqueeze(-1) * delta
+            new = value(m_t, cov)
+            worse = new[0] < floor
+            if not bool(worse.any()):
+                break
+            t = torch.where(worse, 0.5 * t, t)
+        else:
+            m_t = _where(worse, m, m_t)
+            new = value(m_t, cov)
+        m = m_t
+        elbo, g, h = new
+        moved_lam = (lam - lam_start).abs().amax(-1)
+        moved_m = (m - m_start).abs().amax(-1) / (1.0 + m.abs().amax(-1))
+        done = torch.maximum(moved_lam, moved_m) <= tol
+        out_lam[active], out_m[active], out_elbo[active] = lam, m, elbo
+        out_S[active] = cov.S
+        if bool(done.any()):
+            keep = torch.nonzero(~done).squeeze(-1)
+            active = active[keep]
+            W, d, sign, lam, m, elbo = W[keep], d[keep], sign[keep], lam[keep], m[keep], elbo[keep]
+            g, h, cov = g[keep], h[keep], cov.take(keep)
+    chol = torch.linalg.cholesky(0.5 * (out_S + out_S.transpose(-1, -2)))
+    return SiteFit(
+        lam=out_lam.reshape((*batch, n)),
+        m=out_m.reshape((*batch, M)),
+        chol=chol.reshape((*batch, M, M)),
+        elbo=out_elbo.reshape(batch),
+        iterations=steps,
+        converged=not active.numel(),
+    )
