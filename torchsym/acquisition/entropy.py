@@ -377,7 +377,9 @@ class GlobalEntropyReduction(AcquisitionFunction):
             batch = torch.broadcast_shapes(mean_c.shape[:-2], mean_r.shape[:-2])
             chunk = max(1, _ELEMENTS_PER_CHUNK // max(1, batch.numel() * X_ref.shape[-2]))
         if self.method == "closed_form":
-            rules = self._rules()
+            # the buffers follow the module, the computation the model's device
+            dev = mean_r.device
+            rules = {n: (u.to(dev), w.to(dev)) for n, (u, w) in self._rules().items()}
             side_r = _side(mean_r, var_r)  # reference side once: batch x 1 x K
             h_r = side_r.entropy.mean(-1)  # batch x 1
         cov_ref = cross_covariance_fn(model, X_ref)  # the reference side once, where it can

@@ -174,7 +174,9 @@ class Learner:
         if self._y:
             belief = self.model.predict_proba(offer.features.unsqueeze(-2)).squeeze(-1)
         else:
-            belief = torch.full(self.batch_shape, math.nan, dtype=offer.features.dtype)
+            belief = torch.full(
+                self.batch_shape, math.nan, dtype=offer.features.dtype, device=offer.features.device
+            )
         p = Proposal(number=self.proposals, offer=offer, score=score, belief=belief)
         self.proposals += 1
         self._pending = p
@@ -216,7 +218,9 @@ class Learner:
             ProtocolError: If the last proposal has not been answered.
         """
         self._check_free("show")
-        nan = torch.full(self.batch_shape, math.nan, dtype=offer.features.dtype)
+        nan = torch.full(
+            self.batch_shape, math.nan, dtype=offer.features.dtype, device=offer.features.device
+        )
         return self._propose(offer, nan)
 
     def _check_pending(self, proposal: Proposal) -> None:
