@@ -84,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="with --robot: only re-arrangements that keep each object on its face",
     )
+    _add_threads(lp)
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
     ep.add_argument(
         "--symbols",
@@ -107,6 +108,7 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument("--references", type=_count, default=100, help="references (global)")
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
+    _add_threads(ep)
     cp = sub.add_parser("calibrate", help="a symbol's kernel hyperparameters, by type-II ML")
     cp.add_argument("symbol", choices=symbols)
     cp.add_argument("-n", type=whole_number(2), default=400, help="calibration set size")
@@ -134,6 +136,7 @@ def _parser() -> argparse.ArgumentParser:
     tp.add_argument("--reference", type=_count, default=100, help="reference situations (global)")
     tp.add_argument("--test", type=_count, default=1000, help="test situations (demo mode)")
     tp.add_argument("-o", "--output", default=None, help="where to save the symbol (SYMBOL.pt)")
+    _add_threads(tp)
     kp = sub.add_parser("cleanup", help="the paper's experiment 3: rewards.csv and fig5.png")
     kp.add_argument("--groundings", default="active,random,oracle", help="comma-separated")
     kp.add_argument("--queries", default="10,20", help="comma-separated query counts")
@@ -148,7 +151,28 @@ def _parser() -> argparse.ArgumentParser:
     kp.add_argument("--samples", type=_count, default=3000, help="PRADA's sampled sequences")
     kp.add_argument("--discount", type=float, default=0.95, help="of reward and planner")
     kp.add_argument("-o", "--output", required=True, help="output folder")
+    _add_threads(kp)
     return p
+
+
+THREADS = 1
+"""The commands' torch threads unless ``--threads`` says otherwise (``docs/performance.md``).
+
+On the 2-core development machine one thread was as fast as two or faster for every workload
+of ``learn``, ``teach``, ``cleanup`` and the robot's planning, idle or busy; two threads were
+faster for experiment 1's batched tensors on an idle machine (0.6-0.7 of the time) and several
+times slower on a busy one, so one thread is the default everywhere and
+``torchsym experiment --threads 2`` is the choice on an idle machine."""
+
+
+def _add_threads(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--threads",
+        type=_count,
+        default=THREADS,
+        help=f"torch threads for this command (default {THREADS}; more pays only on idle cores "
+        "with big batched tensors, e.g. experiment 1; see docs/performance.md)",
+    )
 
 
 _count = whole_number(1)
@@ -180,8 +204,6 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
 
     try:
         if a.robot:
-            _one_thread()
-
             out = run_robot_experiment(
                 a.output,
                 symbols,
@@ -267,7 +289,7 @@ def _cmd_learn(a: argparse.Namespace) -> int:
         symbol,
         lambda: float(classification_rate(symbol.classifier, X_test, y_test)),  # type: ignore[arg-type]
     )
-    with log, _threads(1):  # small tensors: see _threads
+    with log:
         if a.robot:
             print(f"legend: {_NAMES}; each question is about the scene the robot built; {rate_of}")
             _learn_with_robot(a, symbol, teacher, log)
@@ -492,26 +514,19 @@ def _names(
     return names
 
 
-def _one_thread() -> None:
-    """Run torch on one thread for the robot's planning.
-
-    Its tensors are small; with two threads on a busy 2-core machine one query of experiment 2
-    took 76 s against 6.6 s on one thread.
-    """
-    import torch
-
-    torch.set_num_threads(1)
-
-
 @contextlib.contextmanager
-def _threads(n: int) -> Iterator[None]:
+def _threads(n: int | None) -> Iterator[None]:
     """Run torch on ``n`` threads inside the block (the count before comes back after it).
 
-    ``torchsym learn``'s tensors are small (a few hundred candidates and references, 5000 test
-    situations); with torch's default of one thread per core, its 20 queries on `on` took 59 s
-    on a 2-core machine busy with other jobs against 2.3 s on one thread, with the same
-    answers, beliefs and rates (``on.queries.jsonl`` identical).
+    Each command runs inside one (``--threads``, default :data:`THREADS`): the library itself
+    leaves the user's setting alone. With torch's default of one thread per core, ``torchsym
+    learn``'s 20 queries on `on` took 59 s on a 2-core machine busy with other jobs against
+    2.3 s on one thread, with the same answers, beliefs and rates (``on.queries.jsonl``
+    identical); one query of experiment 2 76 s against 6.6 s.
     """
+    if n is None:
+        yield
+        return
     import torch
 
     before = torch.get_num_threads()
@@ -538,8 +553,6 @@ def _cmd_teach(a: argparse.Namespace) -> int:
     )  # fmt: skip
     path = a.session or f"{a.symbol}-session.jsonl"
     config, previous = open_session(path, config, a.resume)
-    if config.robot:  # from the header when resuming
-        _one_thread()
     out = a.output or f"{a.symbol}.pt"
     if a.teacher == "terminal":
         from torchsym.teach.terminal import run_terminal
@@ -640,14 +653,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("torchsym learn: loading torch and the models ...", file=sys.stderr, flush=True)
     a = _parser().parse_args(args)
     try:
-        return {
-            "state": _cmd_state,
-            "learn": _cmd_learn,
-            "experiment": _cmd_experiment,
-            "calibrate": _cmd_calibrate,
-            "teach": _cmd_teach,
-            "cleanup": _cmd_cleanup,
-        }[a.command](a)
+        with _threads(getattr(a, "threads", None)):
+            return _COMMANDS[a.command](a)
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)
         return 2
@@ -658,6 +665,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"torchsym {a.command}: error: {msg}", file=sys.stderr)
         return 2
+
+
+_COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "state": _cmd_state,
+    "learn": _cmd_learn,
+    "experiment": _cmd_experiment,
+    "calibrate": _cmd_calibrate,
+    "teach": _cmd_teach,
+    "cleanup": _cmd_cleanup,
+}
 
 
 if __name__ == "__main__":

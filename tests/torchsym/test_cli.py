@@ -254,3 +254,27 @@ def test_cli_learn_says_something_before_torch_is_imported():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["Learner", "torchsym.models"]
+
+
+@pytest.mark.parametrize(
+    "command", ["learn close", "experiment -o out", "teach close", "cleanup -o out"]
+)
+@pytest.mark.parametrize(("extra", "want"), [([], 1), (["--threads", "2"], 2)])
+def test_each_command_runs_on_its_threads_and_restores_the_count(command, extra, want, monkeypatch):
+    import torch
+
+    import torchsym.cli as cli
+
+    seen = []
+    name = command.split()[0]
+    monkeypatch.setitem(cli._COMMANDS, name, lambda a: seen.append(torch.get_num_threads()) or 0)
+    before = torch.get_num_threads()
+    assert main([*command.split(), *extra]) == 0
+    assert seen == [want]
+    assert torch.get_num_threads() == before
+
+
+def test_threads_must_be_positive(capsys):
+    with pytest.raises(SystemExit):
+        main(["learn", "close", "--threads", "0"])
+    assert "--threads" in capsys.readouterr().err
