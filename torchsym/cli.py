@@ -15,15 +15,16 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import IO, TYPE_CHECKING
 
 from scenegen.cli import OneLineParser, whole_number
+from torchsym import threads
+from torchsym.threads import COMMAND_THREADS, torch_threads
 
 if TYPE_CHECKING:
     from tqdm import tqdm
@@ -155,23 +156,23 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-THREADS = 1
-"""The commands' torch threads unless ``--threads`` says otherwise (``docs/performance.md``).
-
-On the 2-core development machine one thread was as fast as two or faster for every workload
-of ``learn``, ``teach``, ``cleanup`` and the robot's planning, idle or busy; two threads were
-faster for experiment 1's batched tensors on an idle machine (0.6-0.7 of the time) and several
-times slower on a busy one, so one thread is the default everywhere and
-``torchsym experiment --threads 2`` is the choice on an idle machine."""
+def _default_threads(a: argparse.Namespace) -> int | None:
+    """A command's threads without ``--threads`` (``None``: a command that has no such option)."""
+    if not hasattr(a, "threads"):
+        return None
+    if a.command == "experiment" and not a.robot:
+        return threads.idle_cores()
+    return COMMAND_THREADS
 
 
 def _add_threads(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--threads",
         type=_count,
-        default=THREADS,
-        help=f"torch threads for this command (default {THREADS}; more pays only on idle cores "
-        "with big batched tensors, e.g. experiment 1; see docs/performance.md)",
+        default=None,
+        help=f"torch threads for this command (default {COMMAND_THREADS}; for experiment 1 one "
+        "per idle core: more pays only on idle cores with big batched tensors; see "
+        "docs/performance.md)",
     )
 
 
@@ -514,29 +515,6 @@ def _names(
     return names
 
 
-@contextlib.contextmanager
-def _threads(n: int | None) -> Iterator[None]:
-    """Run torch on ``n`` threads inside the block (the count before comes back after it).
-
-    Each command runs inside one (``--threads``, default :data:`THREADS`): the library itself
-    leaves the user's setting alone. With torch's default of one thread per core, ``torchsym
-    learn``'s 20 queries on `on` took 59 s on a 2-core machine busy with other jobs against
-    2.3 s on one thread, with the same answers, beliefs and rates (``on.queries.jsonl``
-    identical); one query of experiment 2 76 s against 6.6 s.
-    """
-    if n is None:
-        yield
-        return
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
-
-
 def _atom(symbol: str, situation: object) -> str:
     return f"{symbol}({','.join(situation.args)})"  # type: ignore[attr-defined]
 
@@ -653,7 +631,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("torchsym learn: loading torch and the models ...", file=sys.stderr, flush=True)
     a = _parser().parse_args(args)
     try:
-        with _threads(getattr(a, "threads", None)):
+        n = getattr(a, "threads", None) or _default_threads(a)
+        with torch_threads(n):
             return _COMMANDS[a.command](a)
     except SceneFormatError as e:
         print(f"torchsym: error: {e}", file=sys.stderr)

@@ -261,10 +261,14 @@ def test_cli_learn_says_something_before_torch_is_imported():
 )
 @pytest.mark.parametrize(("extra", "want"), [([], 1), (["--threads", "2"], 2)])
 def test_each_command_runs_on_its_threads_and_restores_the_count(command, extra, want, monkeypatch):
+    """One thread by default; experiment 1 one per idle core (3 here, made up)."""
     import torch
 
     import torchsym.cli as cli
 
+    monkeypatch.setattr(cli.threads, "idle_cores", lambda: 3)
+    if command.startswith("experiment") and not extra:
+        want = 3
     seen = []
     name = command.split()[0]
     monkeypatch.setitem(cli._COMMANDS, name, lambda a: seen.append(torch.get_num_threads()) or 0)
@@ -272,6 +276,28 @@ def test_each_command_runs_on_its_threads_and_restores_the_count(command, extra,
     assert main([*command.split(), *extra]) == 0
     assert seen == [want]
     assert torch.get_num_threads() == before
+
+
+def test_experiment_with_the_robot_takes_one_thread(monkeypatch):
+    import torch
+
+    import torchsym.cli as cli
+
+    monkeypatch.setattr(cli.threads, "idle_cores", lambda: 3)
+    seen = []
+    record = lambda a: seen.append(torch.get_num_threads()) or 0  # noqa: E731
+    monkeypatch.setitem(cli._COMMANDS, "experiment", record)
+    assert main(["experiment", "--robot", "-o", "out"]) == 0
+    assert seen == [1]
+
+
+def test_idle_cores_lies_between_one_and_the_core_count(monkeypatch):
+    from torchsym import threads
+
+    monkeypatch.setattr(threads.os, "cpu_count", lambda: 4)
+    for load, want in ((0.0, 4), (1.2, 3), (3.6, 1), (9.0, 1)):
+        monkeypatch.setattr(threads.os, "getloadavg", lambda load=load: (load, load, load))
+        assert threads.idle_cores() == want
 
 
 def test_threads_must_be_positive(capsys):
