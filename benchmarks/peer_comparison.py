@@ -10,6 +10,9 @@ per query compares like with like):
 
 - ``ts-local``: torchsym, the symbol's calibrated GP classifier, :class:`LocalEntropy`;
 - ``ts-global``: the same with :class:`GlobalEntropyReduction` (closed form);
+- ``ts-global-adam``: ``ts-global`` with the classifier fitted by Adam steps
+  (``fit_method="adam"``, the fit before issue 14) instead of Newton steps, the same curve to
+  within noise;
 - ``ts-global-x``: ``ts-global`` with all runs in one batched classifier (``batch_shape =
   (runs,)``), the way experiment 1 runs; its time is per learner and query (total time over
   runs x queries), its choices are those of ``ts-global`` up to round-off;
@@ -26,14 +29,17 @@ generator seeded by ``(run, query)``, among the situations that learner has not 
 the calibrated ARD lengthscales); ``learned`` lets it fit ``ConstantKernel * RBF`` by its
 default marginal-likelihood optimiser.
 
-Prints the mean test classification rate after selected queries and the mean time per query
-(selection and refit) for each learner, and the ratio of each to ``ts-global``.
+Each torchsym learner refits one classifier per query, warm-started from the previous fit, as
+:class:`~torchsym.active.Learner` does. Prints the machine's cores, torch threads and load, the
+mean test classification rate after selected queries and the mean time per query (selection
+and refit) for each learner, and the ratio of each to ``ts-global`` and to ``skal-us``.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import os
 import time
 import warnings
 
@@ -44,7 +50,7 @@ from torchsym.acquisition import GlobalEntropyReduction, LocalEntropy
 from torchsym.symbols import SYMBOLS, symbol_classifier
 from torchsym.symbols.data import symbol_data
 
-LEARNERS = ("ts-local", "ts-global", "ts-global-x", "skal-us", "skal-eer")
+LEARNERS = ("ts-local", "ts-global", "ts-global-adam", "ts-global-x", "skal-us", "skal-eer")
 
 
 def _peer_classifier(symbol: str, kernel: str, seed: int):
@@ -88,7 +94,8 @@ def run_learner(name: str, data, a, run: int, first: int, ref_idx: np.ndarray) -
     available[first] = False
     rates, seconds = [], []
     if name.startswith("ts-"):
-        clf = symbol_classifier(data.symbol).fit(Xb[chosen], yb[chosen])
+        method = "adam" if name.endswith("-adam") else "auto"
+        clf = symbol_classifier(data.symbol, fit_method=method).fit(Xb[chosen], yb[chosen])
         rates.append(float(((clf.predict(Xt)) == yt.bool()).double().mean()))
         for q in range(a.queries):
             cand = _candidates(available, a.candidates, run, q)
@@ -99,7 +106,7 @@ def run_learner(name: str, data, a, run: int, first: int, ref_idx: np.ndarray) -
                 score = GlobalEntropyReduction(clf, Xb[ref_idx])(Xb[cand])
             pick = int(cand[int(score.argmax())])
             chosen.append(pick)
-            clf = symbol_classifier(data.symbol).fit(Xb[chosen], yb[chosen])
+            clf.fit(Xb[chosen], yb[chosen])  # warm-started, as the Learner refits
             seconds.append(time.perf_counter() - t)
             available[pick] = False
             rates.append(float((clf.predict(Xt) == yt.bool()).double().mean()))
@@ -156,7 +163,7 @@ def run_batched(data, a, firsts: np.ndarray, refs: list[np.ndarray]) -> tuple:
         chosen.append(pick)
         available[np.arange(R), pick.numpy()] = False
         idx = torch.stack(chosen, -1)
-        clf = symbol_classifier(data.symbol).fit(Xb[idx], yb[idx])
+        clf.fit(Xb[idx], yb[idx])
         rates.append((clf.predict(Xt) == yt.bool()).double().mean(-1))
     seconds = (time.perf_counter() - t) / (R * a.queries)
     return torch.stack(rates, -1).numpy(), seconds
@@ -185,7 +192,11 @@ def main() -> None:
     warnings.filterwarnings("ignore")  # scikit-learn's convergence chatter
     learners = [s for s in a.learners.split(",") if s]
     rows = []
-    print(f"threads = {torch.get_num_threads()}, peer kernel: {a.peer_kernel}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(
+        f"cores = {os.cpu_count()}, threads = {torch.get_num_threads()}, "
+        f"load = {load:.2f}, peer kernel: {a.peer_kernel}"
+    )
     for sym in a.symbols.split(","):
         data = symbol_data(sym, a.bank, a.test, a.seed)
         g = np.random.default_rng(a.seed)
@@ -210,6 +221,9 @@ def main() -> None:
         base = res.get("ts-global", res[learners[0]])[1]
         print("s/query " + "".join(f"{res[n][1]:13.4f}" for n in learners)[2:])
         print("ratio  " + "".join(f"{res[n][1] / base:13.2f}" for n in learners)[1:])
+        if "skal-us" in res:
+            us = res["skal-us"][1]
+            print("/skal-us" + "".join(f"{res[n][1] / us:13.2f}" for n in learners)[2:])
         for n in learners:
             for q in range(a.queries + 1):
                 col = res[n][0][:, q]
