@@ -87,6 +87,7 @@ nav:
       - BoTorch: plugins/botorch.md
       - scikit-activeml: plugins/skactiveml.md
   - Experiments: experiments.md
+  - Performance: performance.md
   - Examples:
       - examples/index.md
       - examples/botorch_loop.md
