@@ -35,27 +35,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import gpytorch
 import torch
+from timing import best_of  # benchmarks/timing.py, beside this script
 
 from scenegen.oracles import holds
 from scenegen.samplers import sample_scenes
 from torchsym.acquisition import GlobalEntropyReduction
 from torchsym.models import GPSymbolClassifier
 from torchsym.symbols.features import feature_map, situations
-
-
-def _time(fn: Callable[[], object], repeat: int = 3) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 class _UsersGP(gpytorch.models.ApproximateGP):
@@ -118,9 +108,9 @@ def _door(name: str, model, cand, ref, row, note: str = "", **kw) -> torch.Tenso
     with torch.no_grad():
         acq = GlobalEntropyReduction(model, ref, **kw)
         scores = acq(cand)
-        seconds = _time(lambda: acq(cand))
+        seconds = best_of(lambda: acq(cand), 3, warmup=False)
         held = GlobalEntropyReduction(_SameNumbers(acq.model, cand, ref), ref)
-        same = _time(lambda: held(cand))
+        same = best_of(lambda: held(cand), 3, warmup=False)
     row(name, seconds, f"door overhead {seconds / same:4.2f}x  {note}")
     return scores
 
@@ -224,7 +214,7 @@ def _botorch_row(clf, cand, ref, want, row) -> None:
     q_stvgp = qGlobalEntropyReduction(stvgp, ref)
     row(
         "  ... through qGlobalEntropyReduction",
-        _time(lambda: optimize_acqf_discrete(q_stvgp, q=1, choices=cand)),
+        best_of(lambda: optimize_acqf_discrete(q_stvgp, q=1, choices=cand), 3, warmup=False),
         "optimize_acqf_discrete",
     )
     acq = qGlobalEntropyReduction(TorchsymModel(clf), ref)
@@ -235,7 +225,8 @@ def _botorch_row(clf, cand, ref, want, row) -> None:
     with torch.no_grad():
         best = pick()
     same = bool((best == cand[int(want.argmax())]).all())
-    row("botorch TorchsymModel(clf), q=1", _time(pick), f"same pick as torchsym: {same}")
+    seconds = best_of(pick, 3, warmup=False)
+    row("botorch TorchsymModel(clf), q=1", seconds, f"same pick as torchsym: {same}")
 
 
 def _skactiveml_rows(train, y, cand, ref, want, eer_candidates, row) -> None:
@@ -258,12 +249,17 @@ def _skactiveml_rows(train, y, cand, ref, want, eer_candidates, row) -> None:
     diff = float(np.abs(u[0, cand_idx] - want.numpy()).max())
     row(
         "skactiveml GlobalEntropyReduction",
-        _time(lambda: qs.query(Xall, yall, sk_clf, fit_clf=False, candidates=cand_idx)),
+        best_of(
+            lambda: qs.query(Xall, yall, sk_clf, fit_clf=False, candidates=cand_idx),
+            3,
+            warmup=False,
+        ),
         f"max |diff| {diff:.1e}",
     )
     eer = MonteCarloEER(method="log_loss", random_state=0)
     few = cand_idx[:eer_candidates]
-    t = _time(lambda: eer.query(Xall, yall, sk_clf, candidates=few), repeat=1)  # it refits
+    # it refits per candidate and label: once
+    t = best_of(lambda: eer.query(Xall, yall, sk_clf, candidates=few), 1, warmup=False)
     row(
         "skactiveml MonteCarloEER (log loss)",
         t * len(cand_idx) / len(few),

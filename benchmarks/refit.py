@@ -24,24 +24,14 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from collections.abc import Callable
 
 import torch
+from timing import best_of  # benchmarks/timing.py, beside this script
 
 from torchsym.acquisition import GlobalEntropyReduction
 from torchsym.models.gp_classifier import MAX_INDUCING
 from torchsym.symbols import symbol_classifier
 from torchsym.symbols.data import labelled
-
-
-def _best(fn: Callable[[], object], repeats: int) -> float:
-    fn()
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def main() -> None:
@@ -67,7 +57,7 @@ def main() -> None:
     n = 20
     rows = {}
     for method in ("newton", "adam"):
-        cold = _best(
+        cold = best_of(
             lambda m=method: symbol_classifier(a.symbol, fit_method=m).fit(X[:n], y[:n]),
             a.repeats,
         )
@@ -107,17 +97,17 @@ def main() -> None:
         def fit(n=n, holder=holder) -> None:
             holder["clf"] = symbol_classifier(a.symbol).fit(X[:n], y[:n])
 
-        t_fit = _best(fit, max(1, a.repeats // 2))
+        t_fit = best_of(fit, max(1, a.repeats // 2))
         clf = holder["clf"]
-        t_crit = _best(lambda c=clf: GlobalEntropyReduction(c, ref)(cand), max(1, a.repeats // 2))
+        t_crit = best_of(lambda c=clf: GlobalEntropyReduction(c, ref)(cand), max(1, a.repeats // 2))
         rate = float((clf.predict(Xt) == yt.bool()).double().mean())
         print(f"  {n:6d} {t_fit:9.3f} {t_crit:14.3f} {t_fit + t_crit:10.3f} {rate:10.3f}")
     big = max((n for n in labels if MAX_INDUCING < n <= 2000), default=None)
     if big is not None:
         sub = symbol_classifier(a.symbol).fit(X[:big], y[:big])
-        t_sub = _best(lambda: symbol_classifier(a.symbol).fit(X[:big], y[:big]), 1)
+        t_sub = best_of(lambda: symbol_classifier(a.symbol).fit(X[:big], y[:big]), 1)
         exact = symbol_classifier(a.symbol, max_inducing=big).fit(X[:big], y[:big])
-        t_exact = _best(
+        t_exact = best_of(
             lambda: symbol_classifier(a.symbol, max_inducing=big).fit(X[:big], y[:big]), 1
         )
         dp = float((sub.predict_proba(Xt) - exact.predict_proba(Xt)).abs().max())

@@ -33,6 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+from timing import best_of  # benchmarks/timing.py, beside this script
 
 from torchsym.acquisition import GlobalEntropyReduction
 from torchsym.active.learner import classification_rate
@@ -43,16 +44,6 @@ from torchsym.symbols.data import labelled
 def _spin() -> None:  # pragma: no cover - a busy loop in a child process
     while True:
         pass
-
-
-def _best(fn: Callable[[], object], repeats: int) -> float:
-    fn()  # warm-up (allocations, first-call costs)
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def workloads() -> dict[str, Callable[[], object]]:
@@ -137,7 +128,7 @@ def main() -> None:
                 secs = []
                 for t in threads:
                     torch.set_num_threads(t)
-                    secs.append(_best(loads[name], a.repeats))
+                    secs.append(best_of(loads[name], a.repeats))
                 rows.setdefault(name, {})[condition] = secs
                 ratio = "".join(f"{s / secs[0]:6.2f}" for s in secs[1:])
                 print(f"{name:<12} {condition:<6} " + "".join(f"{s:12.4f}" for s in secs) + ratio)
