@@ -109,6 +109,13 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument("--references", type=_count, default=100, help="references (global)")
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
+    ep.add_argument(
+        "--workers",
+        type=_count,
+        default=1,
+        help="processes that sample each symbol's situations (experiment 1; worth it where "
+        "cores are idle); any number samples the same ones",
+    )
     _add_threads(ep)
     cp = sub.add_parser("calibrate", help="a symbol's kernel hyperparameters, by type-II ML")
     cp.add_argument("symbol", choices=symbols)
@@ -231,6 +238,7 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
                 a.references,
                 a.seed,
                 progress,
+                a.workers,
             )
             files = ("curves.csv", "fig2.png", "config.json")
     finally:

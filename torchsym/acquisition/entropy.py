@@ -123,8 +123,12 @@ _TWO_PI = 2.0 * math.pi
 _SERIES_RHO = 0.25
 _SERIES_TERMS = 20
 """Below ``|rho| = 0.25`` the MI uses 20 terms of the tetrachoric series (error < 3e-15)."""
-_ELEMENTS_PER_CHUNK = 1 << 17
-"""Default bound on ``batch * N_chunk * K`` in the closed form and ADF (memory and cache)."""
+_ELEMENTS_PER_CHUNK = 1 << 19
+"""Default bound on ``batch * N_chunk * K`` in the closed form and ADF (memory and cache).
+
+At ``2^17`` a query of experiment 1 (1000 learners, 100 candidates x 100 references) scored
+one candidate per chunk; ``2^19`` (five per chunk, 4 MB per float64 temporary) took 0.6-0.65
+of its time on the 2-core machine, and one learner's 2000 x 1000 the same or less."""
 _ELEMENTS_PER_FETCH = 1 << 20
 """Bound on ``batch * N_fetch * K`` per cross-covariance call of a model without
 ``cross_covariance_with`` (each call evaluates the references anew)."""

@@ -7,21 +7,18 @@ same seed gives the same bank and questions in both.
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
 from typing import Literal
 
 import torch
 from torch import Tensor
 
-from scenegen.samplers import sample_scene, scene_rng
-from scenegen.scene import Scene
 from torchsym.acquisition import Strategy
 from torchsym.errors import InputDataError
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols.features import Situation, situations
 from torchsym.symbols.registry import symbol_spec
+from torchsym.symbols.sampling import sample_stages
 from torchsym.symbols.symbol import Symbol
 
 __all__ = ["LearningSetup", "SetupProgress", "SetupStage", "learning_setup"]
@@ -98,7 +95,7 @@ def learning_setup(
     stages: list[tuple[SetupStage, int, int]] = [("bank", pool, seed)]
     if test is not None:
         stages.append(("test", test, seed + TEST_SEED_OFFSET))
-    scenes = _sample_stages(symbol, stages, workers, progress)
+    scenes = sample_stages(symbol, stages, workers, progress)  # type: ignore[arg-type]
     bank = situations(scenes["bank"])
     X_test = y_test = None
     if test is not None:
@@ -113,40 +110,3 @@ def learning_setup(
     return LearningSetup(
         symbol=spec.symbol(), pool=bank, reference=ref, X_test=X_test, y_test=y_test
     )
-
-
-def _draw(job: tuple[str, int, int]) -> Scene:
-    """Scene ``index`` of ``task`` with ``seed`` (a worker's job: module level, so it pickles)."""
-    task, seed, index = job
-    return sample_scene(task, scene_rng(seed, task, index))
-
-
-def _sample_stages(
-    task: str,
-    stages: list[tuple[SetupStage, int, int]],
-    workers: int,
-    progress: SetupProgress | None,
-) -> dict[SetupStage, list[Scene]]:
-    """The scenes of each ``(stage, n, seed)``, sampled by ``workers`` processes, in order."""
-    jobs = [[(task, seed, i) for i in range(n)] for _, n, seed in stages]
-    out: dict[SetupStage, list[Scene]] = {}
-
-    def collect(results: Callable[[list[tuple[str, int, int]]], Iterator[Scene]]) -> None:
-        for (stage, n, _), stage_jobs in zip(stages, jobs, strict=True):
-            if progress is not None:
-                progress(stage, 0, n)
-            got = out[stage] = []
-            for scene in results(stage_jobs):
-                got.append(scene)
-                if progress is not None:
-                    progress(stage, len(got), n)
-
-    if workers == 1 or sum(n for _, n, _ in stages) < 2:
-        collect(lambda js: map(_draw, js))
-        return out
-    # spawn: a fresh interpreter per worker (no fork of a process that holds torch's threads);
-    # an executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=context) as pool:
-        collect(lambda js: pool.map(_draw, js, chunksize=8))
-    return out

@@ -102,6 +102,7 @@ def run_experiment(
     references: int = 100,
     seed: int = 0,
     progress: Callable[[str, str, int], None] | None = None,
+    workers: int = 1,
 ) -> Path:
     """Run experiment 1 and write ``curves.csv``, ``fig2.png`` and ``config.json`` to ``out``.
 
@@ -111,7 +112,8 @@ def run_experiment(
     draw from the same generator).
     Each (symbol, strategy) block of rows is appended to ``curves.csv`` and flushed as soon as
     it is done, and ``config.json`` records the configuration and the time of each block, so
-    an interrupted run keeps what it finished.
+    an interrupted run keeps what it finished. ``workers`` processes sample each symbol's
+    scenes (:func:`~torchsym.symbols.sampling.sample_stages`: the same data for any number).
 
     Returns:
         The output folder.
@@ -120,7 +122,8 @@ def run_experiment(
         InputDataError: For sizes that do not fit together (naming the argument) or an output
             path that is a file; checked before any work.
     """
-    for name, v in (("runs", runs), ("queries", queries), ("test", test), ("bank", bank)):
+    sizes = (("runs", runs), ("queries", queries), ("test", test), ("bank", bank))
+    for name, v in (*sizes, ("workers", workers)):
         if v < 1:
             raise InputDataError(f"run_experiment: {name} must be >= 1, got {v}")
     if not 1 <= candidates < bank - queries:
@@ -144,6 +147,7 @@ def run_experiment(
         "references": references,
         "seed": seed,
         "threads": torch.get_num_threads(),
+        "workers": workers,
         "seconds": {},
         "finished": False,
     }
@@ -153,7 +157,7 @@ def run_experiment(
     t_all = time.perf_counter()
     for sym in symbols:
         t0 = time.perf_counter()
-        data = symbol_data(sym, bank, test, seed)
+        data = symbol_data(sym, bank, test, seed, workers)
         config["seconds"][f"{sym}/data"] = round(time.perf_counter() - t0, 2)
         for strat in strategies:
             t0 = time.perf_counter()

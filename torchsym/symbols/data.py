@@ -14,11 +14,12 @@ import dataclasses
 import torch
 from torch import Tensor
 
-from scenegen.samplers import sample_scenes
+from scenegen.scene import Scene
 from torchsym.errors import UnknownSymbolError
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols.features import FeatureMap, situations
 from torchsym.symbols.registry import SymbolSpec, symbol_spec
+from torchsym.symbols.sampling import sample_stages
 
 __all__ = [
     "SymbolData",
@@ -55,13 +56,14 @@ def _oracle_spec(symbol: str) -> SymbolSpec:
     return spec
 
 
-def labelled(symbol: str, n: int, seed: int) -> tuple[Tensor, Tensor]:
+def labelled(symbol: str, n: int, seed: int, workers: int = 1) -> tuple[Tensor, Tensor]:
     """``n`` situations from the symbol's sampler, as features and oracle labels.
 
     Args:
         symbol: ``upright``, ``on``, ``close`` or ``inside``.
         n: Number of situations.
         seed: Sampler seed.
+        workers: Processes that sample the scenes (the same scenes for any number).
 
     Returns:
         ``(X, y)`` of shapes ``n x d`` and ``n`` (float64, labels in {0, 1}).
@@ -69,14 +71,18 @@ def labelled(symbol: str, n: int, seed: int) -> tuple[Tensor, Tensor]:
     Raises:
         UnknownSymbolError: For a symbol that is not registered or has no oracle.
     """
-    spec = _oracle_spec(symbol)
-    pool = situations(sample_scenes(symbol, n, seed=seed))
+    return _label(_oracle_spec(symbol), sample_stages(symbol, [("", n, seed)], workers)[""])
+
+
+def _label(spec: SymbolSpec, scenes: list[Scene]) -> tuple[Tensor, Tensor]:
+    """Features and oracle labels of the situations of ``scenes``."""
+    pool = situations(scenes)
     X = spec.feature_map()(pool)
     y = torch.tensor([spec.label(p.scene, p.args) for p in pool], dtype=X.dtype)
     return X, y
 
 
-def symbol_data(symbol: str, bank: int, test: int, seed: int = 0) -> SymbolData:
+def symbol_data(symbol: str, bank: int, test: int, seed: int = 0, workers: int = 1) -> SymbolData:
     """Sample a bank and a test set for a symbol and label them with its oracle.
 
     Args:
@@ -84,6 +90,8 @@ def symbol_data(symbol: str, bank: int, test: int, seed: int = 0) -> SymbolData:
         bank: Bank size ``N``.
         test: Test set size ``T``.
         seed: Seed of the bank; the test set uses ``seed + TEST_SEED_OFFSET``.
+        workers: Processes that sample the scenes (one pool for both sets; the same data for
+            any number).
 
     Returns:
         The data.
@@ -92,8 +100,10 @@ def symbol_data(symbol: str, bank: int, test: int, seed: int = 0) -> SymbolData:
         UnknownSymbolError: For a symbol that is not registered or has no oracle.
     """
     spec = _oracle_spec(symbol)
-    X_bank, y_bank = labelled(symbol, bank, seed)
-    X_test, y_test = labelled(symbol, test, seed + TEST_SEED_OFFSET)
+    stages = [("bank", bank, seed), ("test", test, seed + TEST_SEED_OFFSET)]
+    scenes = sample_stages(symbol, stages, workers)
+    X_bank, y_bank = _label(spec, scenes["bank"])
+    X_test, y_test = _label(spec, scenes["test"])
     return SymbolData(
         symbol=symbol,
         fmap=spec.feature_map(),

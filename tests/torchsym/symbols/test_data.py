@@ -44,3 +44,12 @@ def test_unknown_symbol_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(SYMBOLS, "on", dataclasses.replace(SYMBOLS["on"], oracle=None))
     with pytest.raises(UnknownSymbolError, match="'on' has no oracle to label"):
         labelled("on", 10, 0)
+
+
+def test_worker_processes_sample_the_same_data():
+    one = symbol_data("close", 12, 9, seed=4)
+    two = symbol_data("close", 12, 9, seed=4, workers=2)
+    for name in ("X_bank", "y_bank", "X_test", "y_test"):
+        torch.testing.assert_close(getattr(two, name), getattr(one, name), atol=0, rtol=0)
+    with pytest.raises(ValueError, match="workers must be at least 1, got 0"):
+        labelled("close", 5, 0, workers=0)
