@@ -181,7 +181,13 @@ def fit_sites(
 
     Returns:
         A :class:`SiteFit`; ``converged`` is ``False`` if the budget ran out first.
+
+    Raises:
+        ValueError: For ``max_iterations < 1`` or ``max_halvings < 1``.
     """
+    for name, value in (("max_iterations", max_iterations), ("max_halvings", max_halvings)):
+        if value < 1:
+            raise ValueError(f"fit_sites: {name} must be at least 1, got {value}")
     batch = torch.broadcast_shapes(W.shape[:-2], y.shape[:-1])
     M, n = W.shape[-2:]
     B = math.prod(batch)

@@ -142,3 +142,13 @@ def test_newton_needs_fixed_hyperparameters():
         GPSymbolClassifier(fit_method="lbfgs")
     assert GPSymbolClassifier(learn_hyperparameters=True).fit_method == "adam"
     assert GPSymbolClassifier().fit_method == "newton"
+
+
+@pytest.mark.parametrize("name", ["max_iterations", "max_halvings"])
+def test_fit_sites_refuses_an_empty_budget(name):
+    X, y = _problem(n=5, seed=8)
+    clf = GPSymbolClassifier(lengthscale=1.0, outputscale=4.0).fit(X, y)
+    Z = clf.gp.variational_strategy.inducing_points
+    W, d = clf._projection(clf._chol(Z), Z)
+    with pytest.raises(ValueError, match=f"fit_sites: {name} must be at least 1, got 0"):
+        fit_sites(W, d, y, _quadrature(), **{name: 0})
