@@ -43,12 +43,17 @@ one Adam reaches on that function.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Callable
+from typing import TypeVar
 
 import torch
 from torch import Tensor
 
 __all__ = ["SiteFit", "expected_log_phi", "fit_sites"]
+
+T = TypeVar("T")
 
 _SQRT_2PI_LOG = 0.5 * math.log(2.0 * math.pi)
 _SQRT_HALF = math.sqrt(0.5)
@@ -147,8 +152,59 @@ class _Covariance:
         return new
 
 
-def _where(mask: Tensor, a: Tensor, b: Tensor) -> Tensor:
-    return torch.where(mask.reshape(mask.shape + (1,) * (a.dim() - mask.dim())), a, b)
+def _covariance_trial(
+    t: Tensor,
+    *,
+    m: Tensor,
+    value: Callable[[Tensor, _Covariance], tuple[Tensor, Tensor, Tensor]],
+    W: Tensor,
+    d: Tensor,
+    lam: Tensor,
+    direction: Tensor,
+) -> tuple[_Covariance, tuple[Tensor, Tensor, Tensor]]:
+    """The covariance of the sites ``lam + t direction`` and the ELBO there (mean ``m``)."""
+    cov = _Covariance(W, d, lam + t.unsqueeze(-1) * direction)
+    return cov, value(m, cov)
+
+
+def _mean_trial(
+    t: Tensor,
+    *,
+    m: Tensor,
+    delta: Tensor,
+    cov: _Covariance,
+    value: Callable[[Tensor, _Covariance], tuple[Tensor, Tensor, Tensor]],
+) -> tuple[Tensor, tuple[Tensor, Tensor, Tensor]]:
+    """The mean ``m + t delta`` and the ELBO there (covariance ``cov``)."""
+    m_t = m + t.unsqueeze(-1) * delta
+    return m_t, value(m_t, cov)
+
+
+def _backtrack(
+    step: Callable[[Tensor], tuple[T, tuple[Tensor, Tensor, Tensor]]],
+    floor: Tensor,
+    halvings: int,
+) -> tuple[T, tuple[Tensor, Tensor, Tensor]]:
+    """A step of length 1, 1/2, 1/4, ... per member, the first whose ELBO stays above ``floor``.
+
+    Args:
+        step: ``t -> (point, (elbo, g, h))`` for step lengths ``t`` (``batch``); ``t = 0`` is
+            the current point.
+        floor: The least ELBO accepted, ``batch``.
+        halvings: Lengths tried before a member that still loses stays where it is.
+
+    Returns:
+        The accepted point and its ``(elbo, g, h)``.
+    """
+    t = torch.ones_like(floor)
+    for _ in range(halvings):
+        out = step(t)
+        worse = out[1][0] < floor
+        if not bool(worse.any()):
+            return out
+        t = torch.where(worse, 0.5 * t, t)
+    # no ascent at the smallest step (round-off at the optimum): those members keep their point
+    return step(torch.where(worse, torch.zeros_like(t), t))
 
 
 def fit_sites(
@@ -209,52 +265,38 @@ def fit_sites(
 
     cov = _Covariance(W, d, lam)
     elbo, g, h = value(m, cov)
-    out_lam, out_m, out_elbo, out_S = lam, m, elbo.clone(), cov.S.clone()
+    out_lam, out_m, out_elbo, out_S = lam.clone(), m.clone(), elbo.clone(), cov.S.clone()
     steps = 0
     while steps < max_iterations and active.numel():
         steps += 1
         lam_start, m_start = lam, m
         floor = elbo - 100 * eps * (1.0 + elbo.abs())  # a step may lose round-off, no more
-        # 1. covariance: lambda towards -2 h, halved where the ELBO would drop
-        target, t = (-2.0 * h).clamp(min=0.0), torch.ones_like(elbo)
-        for _ in range(max_halvings):
-            new_cov = _Covariance(W, d, lam + t.unsqueeze(-1) * (target - lam))
-            new = value(m, new_cov)
-            worse = new[0] < floor
-            if not bool(worse.any()):
-                break
-            t = torch.where(worse, 0.5 * t, t)
-        else:  # no ascent at the smallest step (round-off at the optimum): keep the old sites
-            new_cov = _Covariance(W, d, torch.where(worse.unsqueeze(-1), lam, new_cov.lam))
-            new = value(m, new_cov)
-        cov, lam = new_cov, new_cov.lam
-        elbo, g, h = new
+        # 1. covariance: lambda towards -2 h
+        towards = (-2.0 * h).clamp(min=0.0) - lam
+        trial = functools.partial(
+            _covariance_trial, m=m, value=value, W=W, d=d, lam=lam, direction=towards
+        )
+        cov, (elbo, g, h) = _backtrack(trial, floor, max_halvings)
+        lam = cov.lam
         floor = torch.minimum(floor, elbo)
-        # 2. mean: the Newton step S (W g - m), halved where the ELBO would drop
+        # 2. mean: the Newton step S (W g - m)
         delta = (cov.S @ ((W @ g.unsqueeze(-1)).squeeze(-1) - m).unsqueeze(-1)).squeeze(-1)
-        t = torch.ones_like(elbo)
-        for _ in range(max_halvings):
-            m_t = m + t.unsqueeze(-1) * delta
-            new = value(m_t, cov)
-            worse = new[0] < floor
-            if not bool(worse.any()):
-                break
-            t = torch.where(worse, 0.5 * t, t)
-        else:
-            m_t = _where(worse, m, m_t)
-            new = value(m_t, cov)
-        m = m_t
-        elbo, g, h = new
+        trial = functools.partial(_mean_trial, m=m, delta=delta, cov=cov, value=value)
+        m, (elbo, g, h) = _backtrack(trial, floor, max_halvings)
         moved_lam = (lam - lam_start).abs().amax(-1)
         moved_m = (m - m_start).abs().amax(-1) / (1.0 + m.abs().amax(-1))
         done = torch.maximum(moved_lam, moved_m) <= tol
-        out_lam[active], out_m[active], out_elbo[active] = lam, m, elbo
-        out_S[active] = cov.S
         if bool(done.any()):
+            # the converged members' results, written once as they leave the batch
+            left = torch.nonzero(done).squeeze(-1)
+            out_lam[active[left]], out_m[active[left]] = lam[left], m[left]
+            out_elbo[active[left]], out_S[active[left]] = elbo[left], cov.S[left]
             keep = torch.nonzero(~done).squeeze(-1)
             active = active[keep]
             W, d, sign, lam, m, elbo = W[keep], d[keep], sign[keep], lam[keep], m[keep], elbo[keep]
             g, h, cov = g[keep], h[keep], cov.take(keep)
+    # the members still stepping when the budget ran out
+    out_lam[active], out_m[active], out_elbo[active], out_S[active] = lam, m, elbo, cov.S
     chol = torch.linalg.cholesky(0.5 * (out_S + out_S.transpose(-1, -2)))
     return SiteFit(
         lam=out_lam.reshape((*batch, n)),
