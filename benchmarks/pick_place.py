@@ -16,16 +16,20 @@ configuration; the script reports:
   under 2 s on 2 cores);
 - the placement error of the successful plans (target: below 5 mm);
 - the speed-up of the batched seeds over the same seeds optimised one at a time, measured side
-  by side on the first ``--speedup-queries`` queries (same plan, same seeds).
+  by side on the first ``--speedup-queries`` queries (same plan, same seeds);
+- with ``--compare SETTINGS``, every query planned again right after with other
+  :class:`~kinematics.planning.PlannerConfig` settings, and the ratio of the median times.
 
 Run::
 
     python benchmarks/pick_place.py --queries 100 --seed 0 --csv /tmp/pick_place.csv
+    python benchmarks/pick_place.py --queries 100 --seed 0 --compare "budgets=(1.0,)"
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import csv
 import logging
 import math
@@ -190,6 +194,17 @@ def recheck(robot: Robot, scene: Scene, obj: str, plan: MotionPlan) -> tuple[int
     )
 
 
+def _settings(text: str) -> dict[str, object]:
+    """``'budgets=(1.0,),seeds=8'`` -> ``{"budgets": (1.0,), "seeds": 8}`` (Python literals)."""
+    tree = ast.parse(f"dict({text})", mode="eval").body
+    if not isinstance(tree, ast.Call) or tree.args or any(k.arg is None for k in tree.keywords):
+        raise SystemExit(f"pick_place: --compare: expected NAME=VALUE,..., got {text!r}")
+    try:
+        return {str(k.arg): ast.literal_eval(k.value) for k in tree.keywords}
+    except ValueError as e:
+        raise SystemExit(f"pick_place: --compare: {e} in {text!r}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--queries", type=int, default=100)
@@ -201,6 +216,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=None, help="first-stage iterations")
     ap.add_argument("--trajectory-iterations", type=int, default=None)
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument(
+        "--compare",
+        default=None,
+        metavar="SETTINGS",
+        help="also plan every query, right after, with these PlannerConfig settings (e.g. "
+        "'budgets=(1.0,)' or 'seeds=16,ik_iterations=30') and print the ratio of the medians",
+    )
     ap.add_argument(
         "--symbols",
         default=None,
@@ -225,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
         if v is not None
     }
     config = PlannerConfig(**overrides)
+    other = PlannerConfig(**{**overrides, **_settings(args.compare)}) if args.compare else None
+    other_rows: list[tuple[float, bool, int]] = []
     print(
         f"pick_place: {args.queries} queries, seed {args.seed}, torch {torch.__version__}, "
         f"{args.threads} thread(s), {os.cpu_count()} CPUs, "
@@ -279,6 +303,12 @@ def main(argv: list[str] | None = None) -> int:
             "sequential_seconds": "",
             "sequential_same_plan": "",
         }
+        if other is not None:
+            t1 = time.perf_counter()
+            alt = plan_pick_place(robot, scene, name, target, config=other)
+            alt_wall = time.perf_counter() - t1
+            alt_bad = sum(recheck(robot, scene, name, alt)) if alt.success else 0
+            other_rows.append((alt_wall, alt.success, alt_bad))
         if q < args.speedup_queries:
             seq_cfg = PlannerConfig(**overrides, batched=False)
             t1 = time.perf_counter()
@@ -336,6 +366,15 @@ def main(argv: list[str] | None = None) -> int:
             f"batched vs sequential   {s:.2f} s / {b:.2f} s = {s / b:.2f}x speed-up on "
             f"{len(seq_pairs)} queries ({config.seeds} + {config.trajectory_seeds} seeds per "
             f"phase); same plan in {same}/{len(seq_pairs)}"
+        )
+    if other_rows:
+        mine, theirs = pct(walls, 50), pct(sorted(r[0] for r in other_rows), 50)
+        print(
+            f"compared with {args.compare}: median {mine:.3f} s vs {theirs:.3f} s = "
+            f"{mine / theirs:.2f}x the time; success {len(ok)}/{n} vs "
+            f"{sum(r[1] for r in other_rows)}/{n}; collisions and limit violations "
+            f"{sum(r['collisions'] + r['limit_violations'] for r in ok)} vs "
+            f"{sum(r[2] for r in other_rows)} (measured query by query, interleaved)"
         )
     fails = [r for r in rows if not r["success"]]
     for r in fails:

@@ -62,6 +62,10 @@ def _rot_error(rot: Tensor, target: Tensor) -> Tensor:
     return 0.5 * torch.linalg.cross(rot, target, dim=-2).sum(-1)
 
 
+_SETTLED = 1e-7
+"""Largest joint change (rad) of an iteration after which :func:`dls_ik` stops early."""
+
+
 def dls_ik(
     robot: Robot,
     q: Tensor,
@@ -80,7 +84,8 @@ def dls_ik(
         target: Target poses of the palm-fixed frame, ``B x 4 x 4``.
         offset: Pose of that frame in the palm frame, ``B x 4 x 4``.
         rows: Weights of the 6 residual rows (position, then rotation), ``B x 6``.
-        iterations: Iterations.
+        iterations: Iterations at most; it stops early once no joint of any row moves by
+            more than 1e-7 rad in an iteration.
         damping: Damping ``lambda`` of ``J^T (J J^T + lambda^2 I)^-1``.
         max_step: Largest joint step per iteration (rad).
 
@@ -92,17 +97,14 @@ def dls_ik(
     eye = torch.eye(6, dtype=q.dtype)
     q = q.clone()
     lo, hi = robot.lower[:arm], robot.upper[:arm]
-
-    def residual(q: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        palm = robot.palm_pose(q)
+    for it in range(iterations + 1):
+        jac, palm = robot.jacobian_and_pose(q, robot.palm_name)  # one forward pass
         frame = palm @ offset
         pos = target[:, :3, 3] - frame[:, :3, 3]
         err = torch.cat([pos, _rot_error(frame[:, :3, :3], target[:, :3, :3])], -1) * rows
-        return err, palm, frame
-
-    err, palm, frame = residual(q)
-    for _ in range(iterations):
-        jac = robot.jacobian(q, robot.palm_name)[:, :, :arm]  # B x 6 x arm
+        if it == iterations:
+            break
+        jac = jac[:, :, :arm]  # B x 6 x arm
         lever = (frame[:, :3, 3] - palm[:, :3, 3])[:, :, None].expand_as(jac[:, 3:])
         lin = jac[:, :3] - torch.linalg.cross(lever, jac[:, 3:], dim=1)  # velocity of the frame
         task = torch.cat([lin, jac[:, 3:]], 1) * rows[:, :, None]
@@ -111,8 +113,11 @@ def dls_ik(
         )
         step = step[..., 0]
         scale = (max_step / step.abs().amax(-1, keepdim=True).clamp(min=1e-12)).clamp(max=1.0)
-        q[:, :arm] = torch.clamp(q[:, :arm] + step * scale, lo, hi)
-        err, palm, frame = residual(q)
+        new = torch.clamp(q[:, :arm] + step * scale, lo, hi)
+        moved = float((new - q[:, :arm]).abs().max()) if len(q) else 0.0
+        q[:, :arm] = new
+        if moved < _SETTLED:  # the next steps would move nothing: take the residual and stop
+            iterations = it + 1
     return q, err.norm(dim=-1)
 
 

@@ -58,7 +58,6 @@ from typing import Any
 import numpy as np
 import pytorch_kinematics as pk
 import torch
-from numpy.typing import NDArray
 from torch import Tensor
 
 from kinematics.errors import RobotDescriptionError
@@ -70,6 +69,7 @@ from kinematics.urdf import (
     link_primitives,
     parse_urdf,
     resolve_mimic,
+    sphere_cover,
     urdf_warnings_to_log,
 )
 
@@ -106,7 +106,6 @@ DEFAULT_FINGERTIPS = ("finger1_tip", "finger2_tip", "finger3_tip")
 
 DEFAULT_PALM = "palm"
 """Palm link of the shipped robot: centre of the palm face, z axis the approach direction."""
-_MAX_SPHERES_PER_AXIS = 8
 
 
 class Robot:
@@ -207,7 +206,7 @@ class Robot:
         centres, radii, links = [], [], []
         for i, name in enumerate(self.link_names):
             for prim in self._geometry[name]:
-                c, r = _cover(prim)
+                c, r = sphere_cover(prim)
                 centres.append(c)
                 radii.append(np.full(len(c), r))
                 links.append(np.full(len(c), i))
@@ -558,14 +557,28 @@ class Robot:
             velocity of the link, world frame, shape ``B x 6 x dof`` (or ``6 x dof``). Columns
             of joints that do not move the link are zero.
         """
-        self.link_index(link)
+        return self.jacobian_and_pose(q, link)[0]
+
+    def jacobian_and_pose(self, q: Tensor, link: str) -> tuple[Tensor, Tensor]:
+        """:meth:`jacobian` and :meth:`link_pose` of a link from one forward pass.
+
+        Args:
+            q: Joint configurations, shape ``B x dof`` (or ``dof``).
+            link: A name of :attr:`link_names`.
+
+        Returns:
+            ``(J, pose)``: ``B x 6 x dof`` and ``B x 4 x 4`` (or ``6 x dof`` and ``4 x 4``).
+        """
+        i = self.link_index(link)
         q2, single = self._batch(q)
         out = q2.new_zeros(q2.shape[0], 6, self.dof)
         serial, cols, src, mult = self._serial_chain(link)
         if len(cols):
-            jac = serial.jacobian_tensor(self._expand(q2)[:, cols])  # B x 6 x n_serial
+            jac, pose = serial.jacobian_tensor(self._expand(q2)[:, cols], ret_eef_pose=True)
             out = out.index_add(2, src, jac * mult)  # mimic joints add to their masters
-        return out[0] if single else out
+        else:  # a link that no joint moves
+            pose = self._frames(q2)[self._link_frames[i]]
+        return (out[0], pose[0]) if single else (out, pose)
 
     # ---------------------------------------------------------------- internals
 
@@ -665,35 +678,7 @@ class Robot:
         )
 
 
-# -------------------------------------------------------------------- URDF helpers
-
-
 # -------------------------------------------------------------------- sphere proxies
 def _float_or(value: Any, default: float) -> float:
     """``float(value)``, or ``default`` if it is ``None``."""
     return default if value is None else float(value)
-
-
-def _cover(prim: CollisionPrimitive) -> tuple[NDArray[np.float64], float]:
-    """Spheres covering a primitive: centres in the link frame ``n x 3`` and one radius."""
-    if prim.kind == "sphere":
-        local, radius = np.zeros((1, 3)), prim.size[0]
-    elif prim.kind == "cylinder":
-        r, length = prim.size
-        n = min(max(math.ceil(length / r), 1), _MAX_SPHERES_PER_AXIS)
-        step = length / n
-        local = np.zeros((n, 3))
-        local[:, 2] = -0.5 * length + step * (np.arange(n) + 0.5)
-        radius = math.hypot(r, 0.5 * step)
-    else:
-        sides = np.asarray(prim.size)
-        counts = np.clip(np.round(sides / sides.min()), 1, _MAX_SPHERES_PER_AXIS)
-        cell = sides / counts
-        axes = [
-            -0.5 * s + c * (np.arange(int(k)) + 0.5)
-            for s, c, k in zip(sides, cell, counts, strict=True)
-        ]
-        local = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        radius = 0.5 * float(np.linalg.norm(cell))
-    centres = local @ prim.pose[:3, :3].T + prim.pose[:3, 3]
-    return centres, float(radius)

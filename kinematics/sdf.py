@@ -498,8 +498,10 @@ class SceneSDF:
             return p.new_zeros(*p.shape[:-1], 0)
         x = p.unsqueeze(-3)  # ... x 1 x P x 3
         parts = [_KERNELS[k](x, **prm) for k, prm in self._params.items()]  # ... x M_k x P
-        batch = torch.broadcast_shapes(*(d.shape[:-2] for d in parts))
-        d = torch.cat([d.expand(*batch, *d.shape[-2:]) for d in parts], dim=-2)  # ... x M x P
+        if any(d.shape[:-2] != parts[0].shape[:-2] for d in parts):  # a batched pose
+            batch = torch.broadcast_shapes(*(d.shape[:-2] for d in parts))
+            parts = [d.expand(*batch, *d.shape[-2:]) for d in parts]
+        d = torch.cat(parts, dim=-2)  # ... x M x P
         return d.index_select(-2, self._perm).transpose(-1, -2)
 
     def min(self, points: Tensor, exclude: Sequence[str] = ()) -> Tensor:

@@ -73,6 +73,7 @@ __all__ = [
     "self_collision_distance",
     "self_collision_pairs",
     "self_collision_spheres",
+    "sphere_gap",
 ]
 
 
@@ -215,10 +216,29 @@ def self_collision_distance(centres: Tensor, radii: Tensor, pairs: SelfCollision
     Returns:
         Distances in metres, ``... x Pp``.
     """
-    diff = centres[..., pairs.first, :] - centres[..., pairs.second, :]  # ... x Pp x 3
-    # |diff| with a finite gradient at coincident centres (the clamp bites below 1e-12 m^2 only)
-    gap = diff.square().sum(-1).clamp_min(1e-24).sqrt()
-    return gap - radii[pairs.first] - radii[pairs.second]
+    return sphere_gap(
+        centres[..., pairs.first, :],
+        centres[..., pairs.second, :],
+        radii[pairs.first],
+        radii[pairs.second],
+    )
+
+
+def sphere_gap(c1: Tensor, c2: Tensor, r1: Tensor, r2: Tensor) -> Tensor:
+    """Signed surface distance of two spheres, ``|c1 - c2| - r1 - r2``.
+
+    The norm has a finite gradient at coincident centres (a clamp that bites below 1e-12 m^2).
+
+    Args:
+        c1: Centres of the first spheres, ``... x 3``.
+        c2: Centres of the second spheres, ``... x 3``.
+        r1: Radii of the first spheres, broadcastable to ``...``.
+        r2: Radii of the second spheres, broadcastable to ``...``.
+
+    Returns:
+        Distances, ``...``; negative where the spheres overlap.
+    """
+    return (c1 - c2).square().sum(-1).clamp_min(1e-24).sqrt() - r1 - r2
 
 
 def self_collision_spheres(

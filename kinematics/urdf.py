@@ -37,12 +37,14 @@ __all__ = [
     "link_primitives",
     "parse_urdf",
     "resolve_mimic",
+    "sphere_cover",
     "urdf_warnings_to_log",
 ]
 
 logger = logging.getLogger(__name__)
 
 _SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic", "fixed")
+_MAX_SPHERES_PER_AXIS = 8
 
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
@@ -292,3 +294,38 @@ def link_primitives(tree: UrdfTree, link: str) -> tuple[CollisionPrimitive, ...]
             )
         prims.append(CollisionPrimitive(link=link, kind=kind, size=size, pose=pose))
     return tuple(prims)
+
+
+def sphere_cover(prim: CollisionPrimitive) -> tuple[NDArray[np.float64], float]:
+    """Spheres of one radius covering a primitive (the robot's proxies for planning).
+
+    A sphere is itself; a cylinder is a row of spheres along its axis; a box a grid of
+    spheres, about cubic cells, at most 8 along an axis.
+
+    Args:
+        prim: The primitive.
+
+    Returns:
+        Centres in the link frame, ``n x 3``, and the radius.
+    """
+    if prim.kind == "sphere":
+        local, radius = np.zeros((1, 3)), prim.size[0]
+    elif prim.kind == "cylinder":
+        r, length = prim.size
+        n = min(max(math.ceil(length / r), 1), _MAX_SPHERES_PER_AXIS)
+        step = length / n
+        local = np.zeros((n, 3))
+        local[:, 2] = -0.5 * length + step * (np.arange(n) + 0.5)
+        radius = math.hypot(r, 0.5 * step)
+    else:
+        sides = np.asarray(prim.size)
+        counts = np.clip(np.round(sides / sides.min()), 1, _MAX_SPHERES_PER_AXIS)
+        cell = sides / counts
+        axes = [
+            -0.5 * s + c * (np.arange(int(k)) + 0.5)
+            for s, c, k in zip(sides, cell, counts, strict=True)
+        ]
+        local = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        radius = 0.5 * float(np.linalg.norm(cell))
+    centres = local @ prim.pose[:3, :3].T + prim.pose[:3, 3]
+    return centres, float(radius)

@@ -249,17 +249,19 @@ class TrajectoryValidator:
             held_local = _local_parts(held_obj)
             held_radius = _object_radius(held_obj)
         found: dict[tuple[str, str], Collision] = {}
+        world_prims = poses[:, self._prim_links] @ self._prim_local  # steps x N x 4 x 4
+        names = list(self._obstacles)
+        # broad phase for every step, primitive and obstacle at once; exact tests where near
+        for step, k, o in zip(*np.nonzero(self._near_all(world_prims[..., :3, 3])), strict=True):
+            _, link, is_hand, _, obj, _ = self._prims[k]
+            name = names[o]
+            if name == held_name or (is_hand and name == grasped) or (link, name) in found:
+                continue
+            world = world_prims[step, k]
+            obj.setTransform(fcl.Transform(world[:3, :3], world[:3, 3]))
+            if any(self._overlap(obj, p)[0] for p in self._obstacles[name]):
+                found[(link, name)] = Collision(step=int(step), part=link, other=name, depth=0.0)
         for step in range(q.shape[0]):
-            for li, link, is_hand, local, obj, r in self._prims:
-                world = poses[step, li] @ local
-                obj.setTransform(fcl.Transform(world[:3, :3], world[:3, 3]))
-                for name, parts in self._obstacles.items():
-                    if name == held_name or (is_hand and name == grasped):
-                        continue
-                    if (link, name) in found or not self._near(world[:3, 3], r, name):
-                        continue
-                    if any(self._overlap(obj, p)[0] for p in parts):
-                        found[(link, name)] = Collision(step=step, part=link, other=name, depth=0.0)
             if held is None:
                 continue
             T = poses[step, palm] @ held[1]
@@ -280,21 +282,22 @@ class TrajectoryValidator:
                 if depth > tol.contact:
                     found[key] = Collision(step=step, part=key[0], other=name, depth=depth)
             # the robot's arm must not touch the held object either
-            for li, link, is_hand, local, obj, r in self._prims:
+            for k, (_, link, is_hand, _, obj, r) in enumerate(self._prims):
                 if is_hand:
                     continue
-                world = poses[step, li] @ local
-                obj.setTransform(fcl.Transform(world[:3, :3], world[:3, 3]))
+                world = world_prims[step, k]
                 key = (link, f"held:{held_name}")
                 if key in found or np.linalg.norm(world[:3, 3] - T[:3, 3]) > r + held_radius:
                     continue
+                obj.setTransform(fcl.Transform(world[:3, :3], world[:3, 3]))
                 for moving, local_pose in held_local:
                     w = T @ local_pose
                     moving.setTransform(fcl.Transform(w[:3, :3], w[:3, 3]))
                     if self._overlap(obj, moving)[0]:
                         found[key] = Collision(step=step, part=link, other=key[1], depth=0.0)
                         break
-        collisions = tuple(sorted(found.values(), key=lambda c: c.step))
+        # by step; within a step the robot's, the held object's, then the arm's on the held one
+        collisions = tuple(sorted(found.values(), key=_found_order))
         self_collisions = self._self_collisions(poses)
         return Validation(
             ok=not collisions and not self_collisions and limit_violations == 0,
@@ -327,6 +330,22 @@ class TrajectoryValidator:
                 )
         return tuple(sorted(found.values(), key=lambda c: (c.step, c.first, c.second)))
 
+    def _near_all(self, centres: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Broad phase of the robot's primitives, ``steps x N x 3`` centres -> ``steps x N x O``.
+
+        Bounding spheres against the obstacles' (heights against the table slab), in the
+        order of ``self._obstacles``.
+        """
+        r = np.array([p[5] for p in self._prims])  # N
+        out = []
+        for name in self._obstacles:
+            c, rad = self._centres[name]
+            if name == _TABLE:
+                out.append(centres[..., 2] - r < 0.0)
+            else:
+                out.append(np.linalg.norm(centres - c, axis=-1) <= r + rad)
+        return np.stack(out, -1)
+
     def _near(self, centre: NDArray[np.float64], radius: float, name: str) -> bool:
         c, r = self._centres[name]
         if name == _TABLE:  # a slab: compare heights, not a bounding sphere
@@ -339,6 +358,11 @@ class TrajectoryValidator:
             return False, 0.0
         depth = max((abs(float(c.penetration_depth)) for c in res.contacts), default=0.0)
         return True, depth
+
+
+def _found_order(c: Collision) -> tuple[int, int]:
+    """Sort key of collisions: step, then robot-obstacle, held-obstacle, arm-held."""
+    return c.step, 1 if c.part.startswith("held:") else 2 if c.other.startswith("held:") else 0
 
 
 def _object_radius(obj: SceneObject) -> float:

@@ -85,7 +85,7 @@ class PlannerConfig:
         dtype: Dtype of the optimisation (validation is always float64).
         generator: Seed of the random perturbation of the initial guesses.
         batched: Optimise the seeds as one batch (``False``: one at a time, same result).
-        ik_iterations: Damped-least-squares iterations of the warm start.
+        ik_iterations: Damped-least-squares iterations of the warm start at most.
         patience: Iterations without improvement after which a seed is frozen.
         rel_tol: Relative improvement below which an iteration does not count as one.
         substeps: Interpolation steps per waypoint interval of the validation.
@@ -99,6 +99,12 @@ class PlannerConfig:
         threads: ``torch.set_num_threads`` while planning (``None``: leave it).
         optimizer: ``"lbfgs"`` (batched L-BFGS with a batched line search) or ``"adam"``.
         max_step: Largest joint change of one L-BFGS step (rad).
+        budgets: Fractions of the optimisation budget (``seeds``, ``iterations``,
+            ``trajectory_seeds``, ``trajectory_iterations``) that
+            :func:`~kinematics.planning.plan_pick_place` tries in turn until a plan validates:
+            by default half of it first, the whole of it for the queries that half cannot
+            plan (``benchmarks/pick_place.py``: the median time falls by about half at the
+            same success). ``(1.0,)`` plans with the whole budget at once.
     """
 
     waypoints: int = 10
@@ -123,7 +129,7 @@ class PlannerConfig:
     dtype: torch.dtype = torch.float32
     generator: int = 0
     batched: bool = True
-    ik_iterations: int = 30
+    ik_iterations: int = 15
     patience: int = 3
     rel_tol: float = 1e-2
     substeps: int = 4
@@ -136,6 +142,7 @@ class PlannerConfig:
     threads: int | None = None
     optimizer: str = "lbfgs"
     max_step: float = 0.3
+    budgets: tuple[float, ...] = (0.5, 1.0)
 
     def __post_init__(self) -> None:
         if self.waypoints < 4:
@@ -144,7 +151,33 @@ class PlannerConfig:
             raise ValueError("PlannerConfig: seeds and iterations must be >= 1")
         if not self.dtype.is_floating_point:
             raise ValueError(f"PlannerConfig: dtype must be floating, got {self.dtype}")
+        if not self.budgets or not all(0.0 < b <= 1.0 for b in self.budgets):
+            raise ValueError(
+                f"PlannerConfig: budgets must be fractions in (0, 1], got {self.budgets}"
+            )
         if self.optimizer not in ("lbfgs", "adam"):
             raise ValueError(
                 f"PlannerConfig: optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}"
             )
+
+    def scaled(self, fraction: float) -> PlannerConfig:
+        """This configuration with a fraction of its optimisation budget (see ``budgets``).
+
+        Args:
+            fraction: In ``(0, 1]``; seeds and iterations are rounded, at least 1 each.
+
+        Returns:
+            A configuration with ``budgets=(1.0,)``.
+        """
+
+        def part(n: int) -> int:
+            return max(1, round(n * fraction))
+
+        return dataclasses.replace(
+            self,
+            seeds=part(self.seeds),
+            iterations=part(self.iterations),
+            trajectory_seeds=part(self.trajectory_seeds),
+            trajectory_iterations=part(self.trajectory_iterations),
+            budgets=(1.0,),
+        )

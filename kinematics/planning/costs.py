@@ -42,6 +42,7 @@ __all__ = [
     "opposedness_cost",
     "rotation_error",
     "smoothness_cost",
+    "sparse_collision_cost",
     "surface_normals",
 ]
 
@@ -91,6 +92,42 @@ def collision_cost(distance: Tensor, margin: Tensor | float) -> Tensor:
     """
     c = torch.relu(margin - distance).square()
     return c.reshape(distance.shape[0], -1).sum(-1)
+
+
+def sparse_collision_cost(
+    distance: Callable[[Tensor], Tensor], points: Tensor, radii: Tensor, margin: Tensor
+) -> Tensor:
+    """:func:`collision_cost` of sphere-to-body distances, differentiated only where it bites.
+
+    The same value and gradient as
+    ``collision_cost(distance(points) - radii[..., None], margin)``: the distances of every
+    sphere are computed once without a graph, and only the spheres with a margin violation
+    against some body are evaluated again with one. A sphere clear of every body by its margin
+    adds exactly zero to the cost and to its gradient, and in a plan most are (the robot keeps
+    ``margin`` from everything it does not touch), so the backward pass shrinks with them.
+
+    Args:
+        distance: Signed distances of points to the ``M`` bodies, ``... x P x 3 -> ... x P x M``
+            (a :class:`~kinematics.sdf.SceneSDF` with unbatched poses).
+        points: Sphere centres, ``B x ... x P x 3``.
+        radii: Sphere radii, broadcastable to ``B x ... x P``.
+        margin: Required clearance, broadcastable to ``B x ... x P x M``; ``-1`` or less
+            switches a pair off.
+
+    Returns:
+        ``sum relu(margin - (distance - radius))^2`` per batch entry, ``B``.
+    """
+    B = points.shape[0]
+    with torch.no_grad():
+        d0 = distance(points) - radii[..., None]
+        mg = margin.expand(d0.shape)
+        hit = torch.nonzero((d0 < mg).any(-1).reshape(-1)).flatten()  # rows of B ... P
+    per_entry = hit.new_tensor(d0[0, ..., 0].numel())
+    flat = points.reshape(-1, 3)[hit]
+    r = radii.expand(d0.shape[:-1]).reshape(-1)[hit]
+    d = distance(flat[None])[0] - r[:, None]  # hits x M
+    c = torch.relu(mg.reshape(-1, mg.shape[-1])[hit] - d).square().sum(-1)
+    return c.new_zeros(B).index_add(0, torch.div(hit, per_entry, rounding_mode="floor"), c)
 
 
 def surface_normals(

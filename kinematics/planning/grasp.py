@@ -55,10 +55,10 @@ from kinematics.ik import arm_guesses, dls_ik, home_configuration
 from kinematics.optim import limited_threads, run_seeds
 from kinematics.planning.config import PlannerConfig
 from kinematics.planning.costs import (
-    collision_cost,
     limit_cost,
     opposedness_cost,
     smoothness_cost,
+    sparse_collision_cost,
     surface_normals,
 )
 from kinematics.planning.hint import PlaceHint, horizontal
@@ -334,9 +334,8 @@ class _GraspProblem:
         cfg, kin, w = self.config, self.kin, self.config.weights
         allq, smooth, lay = self.configurations(xs, stage)
         centres, tips, palm = _forward(kin, allq)
-        d = self.sdf(centres) - kin.radii[:, None]  # B x C x S x M
         t = {"smooth": smooth}
-        t["collision"] = collision_cost(d, lay.margins)
+        t["collision"] = sparse_collision_cost(self.sdf, centres, kin.radii, lay.margins)
         t["self_collision"] = kin.self_collision(centres, cfg.self_margin)
         t["limits"] = limit_cost(allq[:, 1:], kin.lower, kin.upper, cfg.limit_margin)
         pre, cl = lay.pre, lay.closed

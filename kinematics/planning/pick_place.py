@@ -62,7 +62,9 @@ def plan_pick_place(
 
     The grasp seeds are validated best first; for each validated grasp (at most
     ``config.grasp_attempts``) the placement is planned, and the first pair that validates is
-    returned. Nothing that failed validation is returned as a success.
+    returned. Nothing that failed validation is returned as a success. The whole is tried with
+    each fraction of the optimisation budget of ``config.budgets`` in turn (by default half
+    of it, then all of it) until a plan validates; ``seconds`` counts every attempt.
 
     Args:
         robot: The robot.
@@ -103,6 +105,27 @@ def plan_pick_place(
             seconds=time.perf_counter() - t0,
             validation={},
         )
+    plan = None
+    for fraction in config.budgets:  # a cheap attempt first; the whole budget if it fails
+        plan = _plan(robot, scene, obj, target_pose, q_start, config.scaled(fraction), t0)
+        if plan.success:
+            break
+        logger.debug("pick-place of %s at %.0f%% of the budget failed", obj, 100 * fraction)
+    if plan is None:  # budgets is never empty (PlannerConfig checks it)
+        raise PlanningError("plan_pick_place: no planning budget")
+    return plan
+
+
+def _plan(
+    robot: Robot,
+    scene: Scene,
+    obj: str,
+    target_pose: NDArray[np.float64],
+    q_start: Tensor | None,
+    config: PlannerConfig,
+    t0: float,
+) -> MotionPlan:
+    """One attempt of :func:`plan_pick_place` with the budget of ``config``."""
     with limited_threads(config.threads):
         grasp: GraspResult | None = None
         place: PlaceResult | None = None

@@ -41,6 +41,7 @@ from kinematics.planning.costs import (
     object_proxies,
     rotation_error,
     smoothness_cost,
+    sparse_collision_cost,
 )
 from kinematics.planning.problem import (
     _IGNORE,
@@ -177,14 +178,12 @@ class _PlaceProblem:
         arm_c = centres[:, :, self.arm_spheres].reshape(B * C, -1, 3)
         da = held_sdf(arm_c).reshape(B, C, -1, 1) - kin.radii[self.arm_spheres][:, None]
         obj = obj.reshape(B, C, 4, 4)
-        d = self.sdf(centres) - kin.radii[:, None]
-        dh = self.sdf(held) - self.pts_r[:, None]
         t = {"smooth": smooth}
         if lay.held_margins is None or lay.arm_margins is None:
             raise PlanningError("place costs: the layout has no margins for the held object")
         t["collision"] = (
-            collision_cost(d, lay.margins)
-            + collision_cost(dh, lay.held_margins)
+            sparse_collision_cost(self.sdf, centres, kin.radii, lay.margins)
+            + sparse_collision_cost(self.sdf, held, self.pts_r, lay.held_margins)
             + collision_cost(da, lay.arm_margins)
         )
         t["self_collision"] = kin.self_collision(centres, cfg.self_margin)

@@ -24,12 +24,11 @@ import weakref
 import torch
 from torch import Tensor
 
-from kinematics.planning.costs import collision_cost
 from kinematics.robot import Robot
 from kinematics.self_collision import (
     SelfCollisionSpheres,
-    self_collision_distance,
     self_collision_spheres,
+    sphere_gap,
 )
 from kinematics.validate import TrajectoryValidator
 from scenegen.scene import Scene
@@ -39,6 +38,10 @@ __all__: list[str] = []
 _IGNORE = -1.0  # a margin below any signed distance that occurs: the pair is not costed
 
 _COPIES: weakref.WeakKeyDictionary[Robot, dict[torch.dtype, Robot]] = weakref.WeakKeyDictionary()
+
+
+_BROAD_SLACK = 1e-3
+"""Slack (m) of the self-collision broad phase, far above ``cdist``'s float32 rounding."""
 
 
 def _robot_as(robot: Robot, dtype: torch.dtype) -> Robot:
@@ -89,16 +92,33 @@ class _Kinematics:
             link_pairs=pairs.link_pairs,
             rest_distance=pairs.rest_distance[keep.to(pairs.rest_distance.device)],
         )
+        S = len(self.radii)
+        self._pair_cells = self.self_pairs.first * S + self.self_pairs.second  # in S x S
+        self._pair_reach = self.radii[self.self_pairs.first] + self.radii[self.self_pairs.second]
 
     def self_collision(self, centres: Tensor, margin: float) -> Tensor:
         """Self-collision cost of moving sphere centres ``B x ... x S x 3``, shape ``B``.
 
         :func:`~kinematics.planning.costs.collision_cost` of the sphere-pair distances
         (:func:`kinematics.self_collision.self_collision_distance`) with the margin ``margin``,
-        but no pair asked to be clearer than it is at rest.
+        but no pair asked to be clearer than it is at rest. Every pair's distance is computed
+        without a graph first (``cdist``); only the pairs within their margin (plus
+        :data:`_BROAD_SLACK` for its rounding) are evaluated again exactly, with one: the others
+        add exactly zero to the cost and its gradient.
         """
-        d = self_collision_distance(centres, self.radii, self.self_pairs)
-        return collision_cost(d, torch.clamp(self.self_pairs.rest_distance, max=margin))
+        pairs = self.self_pairs
+        mg = torch.clamp(pairs.rest_distance, max=margin)
+        B, S = centres.shape[0], centres.shape[-2]
+        flat = centres.reshape(-1, S, 3)
+        with torch.no_grad():  # the pairs that may be closer than their margin, generously
+            near = torch.cdist(flat, flat).flatten(1)[:, self._pair_cells] - self._pair_reach
+            hit = torch.nonzero(near < mg + _BROAD_SLACK)
+        row, k = hit[:, 0], hit[:, 1]
+        i, j = pairs.first[k], pairs.second[k]
+        gap = sphere_gap(flat[row, i], flat[row, j], self.radii[i], self.radii[j])
+        c = torch.relu(mg[k] - gap).square()
+        per_entry = flat.shape[0] // B
+        return c.new_zeros(B).index_add(0, torch.div(row, per_entry, rounding_mode="floor"), c)
 
     def __call__(self, q: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Kinematics of a batch of configurations.

@@ -23,10 +23,12 @@ from kinematics.planning import (
     smoothness_cost,
     surface_normals,
 )
+from kinematics.planning.costs import sparse_collision_cost
 from kinematics.planning.grasp import _grasp_seeds, _GraspProblem
-from kinematics.planning.problem import _Kinematics, _robot_as
+from kinematics.planning.problem import _forward, _Kinematics, _robot_as
 from kinematics.robot import Robot
 from kinematics.sdf import SceneSDF
+from kinematics.self_collision import self_collision_distance
 from kinematics.validate import TrajectoryValidator
 from scenegen.poses import pose_matrix
 from scenegen.scene import Scene, SceneObject
@@ -77,6 +79,51 @@ def test_collision_cost_closed_form() -> None:
     d = torch.tensor([[0.02, 0.005, -0.01, -0.5]], dtype=F64)
     margin = torch.tensor([0.01, 0.01, 0.01, -1.0], dtype=F64)  # the last pair is off
     assert collision_cost(d, margin).item() == pytest.approx(0.005**2 + 0.02**2)
+
+
+def _random_arm(robot: Robot, n: int) -> tuple[_Kinematics, torch.Tensor]:
+    g = torch.Generator().manual_seed(3)
+    return _Kinematics(robot), robot.sample_configurations(n, generator=g)
+
+
+def test_sparse_collision_cost_is_the_dense_one(robot: Robot) -> None:
+    kin, q = _random_arm(robot, 24)
+    q = q.reshape(4, 6, -1).requires_grad_(True)
+    centres = _forward(kin, q)[0]  # 4 x 6 x S x 3
+    sdf = SceneSDF.from_scene(easy_scene(), dtype=F64)
+    g = torch.Generator().manual_seed(4)
+    margin = 0.1 * torch.rand(6, centres.shape[2], len(sdf), generator=g, dtype=F64) - 0.02
+    margin[:, :5] = -1.0  # some pairs switched off
+    dense = collision_cost(sdf(centres) - kin.radii[:, None], margin)
+    sparse = sparse_collision_cost(sdf, centres, kin.radii, margin)
+    assert float(dense.detach().max()) > 0.0  # the test bites: some seeds have violations
+    torch.testing.assert_close(sparse, dense)
+    (g_dense,) = torch.autograd.grad(dense.sum(), q, retain_graph=True)
+    (g_sparse,) = torch.autograd.grad(sparse.sum(), q)
+    torch.testing.assert_close(g_sparse, g_dense)
+
+
+def test_sparse_collision_cost_of_clear_spheres_is_zero(robot: Robot) -> None:
+    kin, q = _random_arm(robot, 2)
+    centres = _forward(kin, q[:, None])[0] + 10.0  # far above everything
+    sdf = SceneSDF.from_scene(easy_scene(), dtype=F64)
+    cost = sparse_collision_cost(sdf, centres, kin.radii, torch.tensor(0.01, dtype=F64))
+    torch.testing.assert_close(cost, torch.zeros(2, dtype=F64))
+
+
+@pytest.mark.parametrize("margin", [0.005, 0.05])
+def test_self_collision_cost_is_the_dense_one(robot: Robot, margin: float) -> None:
+    kin, q = _random_arm(robot, 30)
+    q = q.reshape(5, 6, -1).requires_grad_(True)
+    centres = _forward(kin, q)[0]
+    d = self_collision_distance(centres, kin.radii, kin.self_pairs)
+    dense = collision_cost(d, torch.clamp(kin.self_pairs.rest_distance, max=margin))
+    sparse = kin.self_collision(centres, margin)
+    assert float(dense.detach().max()) > 0.0  # the test bites: some seeds have violations
+    torch.testing.assert_close(sparse, dense)
+    (g_dense,) = torch.autograd.grad(dense.sum(), q, retain_graph=True)
+    (g_sparse,) = torch.autograd.grad(sparse.sum(), q)
+    torch.testing.assert_close(g_sparse, g_dense)
 
 
 def test_opposedness_cost_closed_form() -> None:
@@ -302,6 +349,40 @@ def test_a_failed_validation_is_never_a_success(
     monkeypatch.setattr(TrajectoryValidator, "validate", strict)
     plan = plan_pick_place(robot, easy_scene(), "b1", easy_target(), config=FAST)
     assert not plan.success and "fails validation" in plan.reason
+
+
+def test_budgets_scale_the_optimisation_and_are_checked() -> None:
+    half = PlannerConfig().scaled(0.5)
+    assert (half.seeds, half.iterations, half.trajectory_seeds) == (8, 11, 2)
+    assert half.trajectory_iterations == 8 and half.budgets == (1.0,)
+    assert PlannerConfig(seeds=1).scaled(0.1).seeds == 1  # at least one
+    for bad in ((), (0.0, 1.0), (0.5, 1.5)):
+        with pytest.raises(ValueError, match="budgets"):
+            PlannerConfig(budgets=bad)
+
+
+def test_a_failed_cheap_attempt_escalates_to_the_whole_budget(
+    robot: Robot, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import kinematics.planning.pick_place as module
+
+    original, seen = module._plan, []
+
+    def cheap_fails(*args: object) -> MotionPlan:
+        config = args[5]
+        assert isinstance(config, PlannerConfig)
+        seen.append(config.seeds)
+        plan = original(*args)
+        return dataclasses.replace(plan, success=False) if len(seen) == 1 else plan
+
+    monkeypatch.setattr(module, "_plan", cheap_fails)
+    config = dataclasses.replace(FAST, budgets=(0.5, 1.0))
+    plan = plan_pick_place(robot, easy_scene(), "b1", easy_target(), config=config)
+    assert seen == [4, 8] and plan.success
+    seen.clear()
+    monkeypatch.setattr(module, "_plan", original)
+    cheap = plan_pick_place(robot, easy_scene(), "b1", easy_target(), config=config)
+    assert cheap.success and cheap.seconds > 0.0  # the easy query needs no second attempt
 
 
 def test_bad_arguments(robot: Robot) -> None:

@@ -222,6 +222,17 @@ def test_jacobian_matches_autograd(any_robot: tuple[Robot, str], analytical: boo
         assert_close(jac, autograd_jacobian(robot, q, link, analytical), rtol=0.0, atol=1e-6)
 
 
+def test_jacobian_and_pose_is_jacobian_and_link_pose(any_robot: tuple[Robot, str]) -> None:
+    robot, _ = any_robot
+    q = configs(robot, 3, 8)
+    for link in (*robot.fingertip_names, robot.palm_name, robot.link_names[0]):
+        jac, pose = robot.jacobian_and_pose(q, link)
+        assert_close(jac, robot.jacobian(q, link), rtol=0.0, atol=1e-12)
+        assert_close(pose, robot.link_pose(q, link), rtol=0.0, atol=1e-12)
+    jac1, pose1 = robot.jacobian_and_pose(q[0], robot.palm_name)  # unbatched
+    assert jac1.shape == (6, robot.dof) and pose1.shape == (4, 4)
+
+
 def test_jacobian_matches_finite_differences(any_robot: tuple[Robot, str]) -> None:
     robot, _ = any_robot
     q = configs(robot, 3, 5)

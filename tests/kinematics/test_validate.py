@@ -12,7 +12,7 @@ from kinematics.robot import Robot
 from kinematics.validate import TrajectoryValidator, interpolate
 from scenegen.poses import pose_matrix
 from scenegen.scene import Scene, SceneObject
-from scenegen.shapes import Box
+from scenegen.shapes import Ball, Box
 
 F64 = torch.float64
 
@@ -194,3 +194,28 @@ def test_self_collisions_are_reported_once_per_pair_in_step_order(
     assert any(
         s.first.startswith("finger") or s.second.startswith("finger") for s in res.self_collisions
     )
+
+
+def test_broad_phase_is_the_per_primitive_test(robot: Robot) -> None:
+    scene = Scene(
+        (
+            SceneObject("b1", Box((0.05, 0.04, 0.06)), np.array([0.15, 0.0, 0.03])),
+            SceneObject("s1", Ball(0.03), np.array([-0.25, 0.2, 0.03])),
+        )
+    )
+    validator = TrajectoryValidator(robot, scene)
+    g = np.random.default_rng(0)
+    centres = g.uniform([-0.4, -0.4, -0.05], [0.4, 0.4, 0.3], size=(5, len(validator._prims), 3))
+    near = validator._near_all(centres)
+    names = list(validator._obstacles)
+    want = np.array(
+        [
+            [
+                [validator._near(centres[s, k], p[5], n) for n in names]
+                for k, p in enumerate(validator._prims)
+            ]
+            for s in range(5)
+        ]
+    )
+    assert near.shape == want.shape and near.any() and not near.all()
+    np.testing.assert_array_equal(near, want)
