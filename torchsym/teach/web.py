@@ -12,7 +12,15 @@ internet) and a small JSON API over a :class:`~torchsym.teach.session.TeachingSe
 - ``POST /api/answer`` with ``{"question": ID, "answer": "yes" | "no" | "skip"}``: 200 with the
   new state, or 409 for a question that is not on screen (not counted).
 
-It binds 127.0.0.1 unless told otherwise. The port is bound before the (slower) session is
+It binds 127.0.0.1 unless told otherwise, and answers only requests that name it in their
+``Host`` header; an answer must also come from the page itself (its ``Origin``, JSON, and the
+token in the page's HTML): :mod:`torchsym.teach.guard`. Everything else is refused with 403
+(or 400, 411, 413, 415) and a one-line reason. At most :data:`MAX_CONNECTIONS` connections are
+served at once, each timing out after :data:`CONNECTION_TIMEOUT` seconds without traffic. The
+server is the standard library's (a :class:`~http.server.ThreadingHTTPServer` subclass): one
+page and three endpoints on this machine need nothing more, and no dependency is added.
+
+The port is bound before the (slower) session is
 built, so a port in use is reported at once; until the session is ready the page says so.
 In a robot session an answer returns once the robot has built the next situation (seconds of
 planning); the page says that it is building.
@@ -26,6 +34,7 @@ import json
 import logging
 import os
 import re
+import secrets
 import signal
 import socket
 import threading
@@ -37,6 +46,13 @@ from importlib import resources
 from typing import Any
 
 from scenegen.scene import Scene
+from torchsym.teach.guard import (
+    RequestRefusedError,
+    check_host,
+    check_post,
+    parse_body,
+    served_hosts,
+)
 from torchsym.teach.questions import VIEWS, object_labels
 from torchsym.teach.records import SessionFile
 from torchsym.teach.session import (
@@ -47,20 +63,45 @@ from torchsym.teach.session import (
     prepare,
 )
 
-__all__ = ["SHUTDOWN_WAIT", "TeachingServer", "page_html", "serve", "session_state"]
+__all__ = [
+    "CONNECTION_TIMEOUT",
+    "MAX_CONNECTIONS",
+    "SHUTDOWN_WAIT",
+    "TeachingServer",
+    "page_html",
+    "serve",
+    "session_state",
+]
 
 logger = logging.getLogger(__name__)
 
 _PICTURE = re.compile(r"^/api/picture/(q\d+-\d+)/([a-z]+)$")
-_MAX_BODY = 10_000
+_TOKEN_SLOT = b"__TORCHSYM_TOKEN__"
+"""Where the page's HTML holds the server's token (a ``<meta>`` tag its script reads)."""
+
+CONNECTION_TIMEOUT = 20.0
+"""Seconds a connection may stay silent (a stalled client, an idle keep-alive) before it is
+closed."""
+
+MAX_CONNECTIONS = 32
+"""Connections served at once; more are closed as they arrive."""
 
 SHUTDOWN_WAIT = 10.0
 """Seconds the server waits at exit for requests still being handled."""
 
 
-def page_html() -> bytes:
-    """The teaching page (HTML with its script and style inline)."""
-    return resources.files("torchsym.teach").joinpath("static/teach.html").read_bytes()
+def page_html(token: str = "") -> bytes:
+    """The teaching page (HTML with its script and style inline).
+
+    Args:
+        token: The server's token, written into the page for its script to send back
+            (:data:`~torchsym.teach.guard.TOKEN_HEADER`).
+
+    Returns:
+        The page, UTF-8.
+    """
+    page = resources.files("torchsym.teach").joinpath("static/teach.html").read_bytes()
+    return page.replace(_TOKEN_SLOT, token.encode())
 
 
 def session_state(session: TeachingSession | None, status: str = "") -> dict[str, Any]:
@@ -128,35 +169,56 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
 class _Handler(BaseHTTPRequestHandler):
     server: TeachingServer
     protocol_version = "HTTP/1.1"
+    timeout = CONNECTION_TIMEOUT
 
     def log_message(self, format: str, *args: Any) -> None:
         logger.debug("%s - %s", self.address_string(), format % args)
 
-    def _send(self, status: int, body: bytes, ctype: str, cache: bool = False) -> None:
+    def _send(
+        self, status: int, body: bytes, ctype: str, cache: bool = False, close: bool = False
+    ) -> None:
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "max-age=3600" if cache else "no-store")
         self.send_header("X-Content-Type-Options", "nosniff")
+        if close:  # e.g. a body left unread: it must not be taken for the next request
+            self.send_header("Connection", "close")
+            self.close_connection = True
         self.end_headers()
         self.wfile.write(body)
 
-    def _json(self, status: int, data: dict[str, Any]) -> None:
-        self._send(status, json.dumps(data).encode(), "application/json")
+    def _json(self, status: int, data: dict[str, Any], close: bool = False) -> None:
+        self._send(status, json.dumps(data).encode(), "application/json", close=close)
+
+    def _refuse(self, e: RequestRefusedError, close: bool) -> None:
+        logger.info("refused %s %s from %s: %s", self.command, self.path, self.client_address[0], e)
+        self._json(e.status, {"error": e.reason}, close=close)
 
     def do_GET(self) -> None:
         with self.server.busy():
+            try:
+                check_host(self.headers, self.server.hosts)
+            except RequestRefusedError as e:
+                self._refuse(e, close=False)
+                return
             self._get()
 
     def do_POST(self) -> None:
         with self.server.busy():
-            self._post()
+            try:
+                check_host(self.headers, self.server.hosts)
+                n = check_post(self.headers, self.server.hosts, self.server.token)
+            except RequestRefusedError as e:
+                self._refuse(e, close=True)  # its body is not read
+                return
+            self._post(n)
 
     def _get(self) -> None:
         path = self.path.split("?", 1)[0]
         session = self.server.session
         if path in ("/", "/index.html"):
-            self._send(HTTPStatus.OK, page_html(), "text/html; charset=utf-8")
+            self._send(HTTPStatus.OK, page_html(self.server.token), "text/html; charset=utf-8")
         elif path == "/api/state":
             self._json(HTTPStatus.OK, session_state(session, self.server.status))
         elif (m := _PICTURE.match(path)) is not None and session is not None:
@@ -180,24 +242,22 @@ class _Handler(BaseHTTPRequestHandler):
                 return
         self._send(HTTPStatus.OK, path.read_bytes(), "image/png", cache=True)
 
-    def _post(self) -> None:
+    def _post(self, n: int) -> None:
         session = self.server.session
+        raw = self.rfile.read(n)
         if self.path != "/api/answer":
             self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint: {self.path}"})
             return
         try:
-            n = int(self.headers.get("Content-Length", "0"))
-        except ValueError:
-            n = -1
-        if not 0 <= n <= _MAX_BODY:
-            self._json(HTTPStatus.BAD_REQUEST, {"error": "bad Content-Length"})
+            body = parse_body(raw)
+        except RequestRefusedError as e:
+            self._refuse(e, close=False)
             return
         try:
-            body = json.loads(self.rfile.read(n) or b"{}")
             qid, answer = body["question"], body["answer"]
             if not isinstance(qid, str) or not isinstance(answer, str):
                 raise TypeError("question and answer must be strings")
-        except (ValueError, KeyError, TypeError) as e:
+        except (KeyError, TypeError) as e:
             self._json(HTTPStatus.BAD_REQUEST, {"error": f"expected {{question, answer}}: {e}"})
             return
         if session is None:
@@ -234,8 +294,10 @@ class TeachingServer(ThreadingHTTPServer):
         self.session: TeachingSession | None = None
         self.status = "preparing the session (sampling situations)..."
         self.done = threading.Event()
+        self.token = secrets.token_urlsafe(32)
         self._requests = 0  # being handled now
         self._idle = threading.Condition()
+        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
         if ":" in host:  # an IPv6 address
             self.address_family = socket.AF_INET6
         try:
@@ -246,6 +308,30 @@ class TeachingServer(ThreadingHTTPServer):
                     f"port {port} on {host} is in use; choose another with --port"
                 ) from None
             raise OSError(f"cannot listen on {host}:{port}: {e.strerror or e}") from None
+        self.hosts = served_hosts(host, int(self.server_address[1]))
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        """Serve a connection in a thread, or close it when :data:`MAX_CONNECTIONS` are open."""
+        if not self._slots.acquire(blocking=False):
+            logger.debug("%d connections open: closed a new one", MAX_CONNECTIONS)
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        """Serve one connection (in its thread), then free its slot."""
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """A connection that failed (a client gone mid-reply): one log line, no traceback."""
+        logger.debug("connection from %s failed", client_address, exc_info=True)
 
     @property
     def url(self) -> str:

@@ -25,8 +25,9 @@ import pytest
 
 from torchsym.cli import main
 from torchsym.symbols import SYMBOLS, Symbol
+from torchsym.teach.guard import TOKEN_HEADER
 from torchsym.teach.records import read_session
-from torchsym.teach.session import TeachingConfig, TeachingSession, prepare
+from torchsym.teach.session import TeachingConfig
 from torchsym.teach.web import TeachingServer
 
 SMALL = ["--pool", "150", "--candidates", "30", "--reference", "30", "--test", "150"]
@@ -36,27 +37,28 @@ SCREENSHOT = Path(__file__).resolve().parents[3] / "docs" / "images" / "teach_we
 leaves the tracked tree as it was)."""
 
 
-@pytest.fixture
-def served(tmp_path):
-    config = TeachingConfig(symbol="on", queries=2, pool=120, candidates=20, reference=20, test=100)
-    server = TeachingServer("127.0.0.1", 0)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    session = TeachingSession(prepare(config), config, tmp_path / "s.jsonl")
-    server.attach(session)
-    yield server, session
-    server.shutdown()
-    server.server_close()
-    session.close()
-
-
 def _get(url):
     with urllib.request.urlopen(url, timeout=30) as r:
         return r.status, r.headers.get("Content-Type"), r.read()
 
 
-def _post(url, body):
+def _page_token(base):
+    """The token the page's script sends, read from the page as a browser would."""
+    page = _get(base)[2].decode()
+    return re.search(r'<meta name="torchsym-token" content="([^"]+)">', page).group(1)
+
+
+def _post(url, body, headers=None):
+    """POST as the page does (its Origin, JSON, its token), with ``headers`` changed."""
+    base = url.split("/api/", 1)[0] + "/"
     data = body if isinstance(body, bytes) else json.dumps(body).encode()
-    req = urllib.request.Request(url, data, {"Content-Type": "application/json"}, method="POST")
+    sent = {
+        "Content-Type": "application/json",
+        "Origin": base.rstrip("/"),
+        TOKEN_HEADER: _page_token(base),
+    }
+    sent.update(headers or {})
+    req = urllib.request.Request(url, data, {k: v for k, v in sent.items() if v}, method="POST")
     try:
         with urllib.request.urlopen(req, timeout=30) as r:
             return r.status, json.loads(r.read())
