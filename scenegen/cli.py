@@ -13,11 +13,13 @@ import argparse
 import json
 import math
 import multiprocessing
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
 from scenegen.errors import SceneFormatError, ScenegenError
-from scenegen.io import SceneWriter, iter_scenes
+from scenegen.io import SceneWriter, iter_scenes, prepare_output
 from scenegen.scene import Scene
 
 __all__ = ["OneLineParser", "main", "whole_number"]
@@ -55,12 +57,13 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     s = sub.add_parser("sample", help="sample steady scenes for a symbol task")
     s.add_argument("--task", default="on", choices=sorted(TASKS), help="default: on")
-    s.add_argument("-n", type=_positive_int, default=100, help="number of scenes (default 100)")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("-n", type=whole_number(1), default=100, help="number of scenes (default 100)")
+    s.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
     s.add_argument("-o", "--output", default="-", help="output JSON-lines file, '-' = stdout")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     s.add_argument(
         "--workers",
-        type=_positive_int,
+        type=whole_number(1),
         default=1,
         help="processes to sample with (the output is the same for any number)",
     )
@@ -79,6 +82,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("file")
     r.add_argument("--index", type=_positive_int, default=0, help="0-based scene index")
     r.add_argument("-o", "--output", required=True, help="PNG file")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing PNG file")
     r.add_argument("--elev", type=float, default=25.0)
     r.add_argument("--azim", type=float, default=-60.0)
     return p
@@ -126,10 +130,16 @@ def _cmd_sample(a: argparse.Namespace) -> int:
         from scenegen.samplers import sample_scene, scene_rng
 
         sample_scene(a.task, scene_rng(a.seed, a.task, 0), base.table, base.objects)
-    with SceneWriter(a.output) as w:
+    with SceneWriter(a.output, overwrite=a.overwrite) as w:
         lines = _sample_lines(a.task, a.n, a.seed, a.workers, base)
-        for line in tqdm(lines, total=a.n, disable=not show, unit="scene", file=sys.stderr):
-            w.write_line(line)
+        try:
+            for line in tqdm(lines, total=a.n, disable=not show, unit="scene", file=sys.stderr):
+                w.write_line(line)
+        except KeyboardInterrupt:
+            w.close(complete=False)
+            kept = f", kept in {w.partial}" if w.partial else ""
+            print(f"scenegen: interrupted; {w.count} of {a.n} done{kept}", file=sys.stderr)
+            return 130
     if a.output != "-":
         print(f"wrote {a.n} {a.task} scenes to {a.output}", file=sys.stderr)
     return 0
@@ -179,6 +189,7 @@ def _cmd_check(a: argparse.Namespace) -> int:
         total += 1
         r = check_scene(scene, a.physics)
         ok = r["steady"] and not r["penetrations"] and r.get("physics_steady", True)
+        ok = ok and "oracle_error" not in r
         bad += not ok
         if a.json:
             print(json.dumps({"line": i + 1, **r}))
@@ -192,7 +203,7 @@ def _cmd_check(a: argparse.Namespace) -> int:
                 f" (max {r['max_translation_mm']} mm, {r['max_rotation_deg']} deg)"
             )
         print(" ".join(parts))
-        for msg in r["issues"]:
+        for msg in [*r["issues"], *([r["oracle_error"]] if "oracle_error" in r else [])]:
             print(f"    {msg}")
     print(f"{total} scenes, {total - bad} ok, {bad} with problems", file=sys.stderr)
     return 1 if bad else 0
@@ -201,12 +212,19 @@ def _cmd_check(a: argparse.Namespace) -> int:
 def _cmd_render(a: argparse.Namespace) -> int:
     from scenegen.render import render_scene
 
+    out = Path(a.output)
+    prepare_output(out, a.overwrite)
     count = 0
     for i, scene in enumerate(iter_scenes(a.file)):
         count += 1
         if i == a.index:
             hl = scene.query.args if scene.query else ()
-            render_scene(scene, a.output, elev=a.elev, azim=a.azim, highlight=hl)
+            tmp = out.with_name(f".{out.name}.{os.getpid()}.png")
+            try:
+                render_scene(scene, tmp, elev=a.elev, azim=a.azim, highlight=hl)
+                os.replace(tmp, out)
+            finally:
+                tmp.unlink(missing_ok=True)
             print(f"wrote {a.output}", file=sys.stderr)
             return 0
     print(
@@ -224,17 +242,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ScenegenError as e:  # a malformed scene file, no steady scene within the budget
         print(f"scenegen: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return 0
     except FileNotFoundError as e:
         print(f"scenegen: error: no such file: {e.filename}", file=sys.stderr)
         return 2
-    except ValueError as e:  # a sampler that cannot use the given objects
+    except OSError as e:  # an output that is a folder, read-only, or under a file
+        print(f"scenegen: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except (ValueError, ImportError) as e:  # a sampler that cannot use the given objects
         print(f"scenegen: error: {e}", file=sys.stderr)
         return 2
-    except ImportError as e:
-        print(f"scenegen: error: {e}", file=sys.stderr)
+    except (OverflowError, RecursionError) as e:  # numbers or nesting beyond what is checked
+        print(f"scenegen: error: {type(e).__name__}: {e}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        return 0
+    except KeyboardInterrupt:
+        print("scenegen: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

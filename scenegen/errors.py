@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __all__ = [
     "OracleError",
+    "OutputExistsError",
     "Retry",
     "SamplerError",
     "SceneFormatError",
@@ -59,6 +60,10 @@ class SceneFormatError(ScenegenError, ValueError):
     def located(self, path: str, line: int) -> SceneFormatError:
         """The same error, with the file and line filled in."""
         return SceneFormatError(self.message, self.field, path, line)
+
+
+class OutputExistsError(ScenegenError, FileExistsError):
+    """An output file that exists already, which is replaced only when asked to."""
 
 
 class OracleError(ScenegenError, ValueError):

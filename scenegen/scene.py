@@ -12,6 +12,9 @@ The dictionary form (one line of a scene file, see :mod:`scenegen.io`) is::
      "query": {"symbol": "on", "args": ["s1", "b1"]}}
 
 ``query`` is optional. Keys this module does not know are kept (``extra``) and written back.
+Every number must be finite; sizes (radii, heights, extents, walls, the table's extents) lie
+in ``(0, MAX_SIZE]`` and coordinates in ``[-MAX_COORDINATE, MAX_COORDINATE]``: a file with a
+radius of ``1e300`` is refused naming the field, not left to overflow later.
 """
 
 from __future__ import annotations
@@ -28,9 +31,23 @@ from scenegen.errors import SceneFormatError
 from scenegen.shapes import SHAPE_KINDS, Ball, Box, Cylinder, Shape, Tray
 from scenegen.tolerance import tol
 
-__all__ = ["DEFAULT_TABLE_EXTENTS", "Query", "Scene", "SceneObject", "Table"]
+__all__ = [
+    "DEFAULT_TABLE_EXTENTS",
+    "MAX_COORDINATE",
+    "MAX_SIZE",
+    "Query",
+    "Scene",
+    "SceneObject",
+    "Table",
+]
 
 DEFAULT_TABLE_EXTENTS = (1.2, 0.8)
+
+MAX_SIZE = 10.0
+"""Largest size (m) of a scene file: a radius, height, extent or wall, or the table's extent."""
+
+MAX_COORDINATE = 100.0
+"""Largest absolute coordinate (m) of an object's position in a scene file."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -277,6 +294,11 @@ class SceneObject:
             shape = Tray(ext, wall)  # type: ignore[arg-type]
             known |= {"extents", "wall"}
         position = _vector(d, "position", 3, where)
+        if max(abs(x) for x in position) > MAX_COORDINATE:
+            raise SceneFormatError(
+                f"must be within {MAX_COORDINATE:g} m of the table's centre, got {position}",
+                f"{where}.position",
+            )
         if "quaternion" in d:
             q = _vector(d, "quaternion", 4, where)
             n = float(np.linalg.norm(q))
@@ -466,6 +488,8 @@ def _positive(d: Mapping[str, Any], key: str, where: str | None) -> float:
     x = _number(_require(d, key, where), _field(where, key))
     if x <= 0:
         raise SceneFormatError(f"must be positive, got {x!r}", _field(where, key))
+    if x > MAX_SIZE:
+        raise SceneFormatError(f"must be at most {MAX_SIZE:g} m, got {x!r}", _field(where, key))
     return x
 
 
@@ -479,4 +503,6 @@ def _vector(
     out = [_number(x, f"{f}[{i}]") for i, x in enumerate(v)]
     if positive and min(out) <= 0:
         raise SceneFormatError(f"must be positive, got {v!r}", f)
+    if positive and max(out) > MAX_SIZE:
+        raise SceneFormatError(f"must be at most {MAX_SIZE:g} m, got {v!r}", f)
     return out

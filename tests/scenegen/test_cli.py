@@ -1,8 +1,11 @@
 """The scenegen command line: sample, check, render, and clear one-line errors."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -96,7 +99,10 @@ def test_render_writes_a_png(tmp_path):
     ("args", "needle"),
     [
         (["sample", "--task", "nope"], "invalid choice"),
-        (["sample", "-n", "-3"], "must be >= 0"),
+        (["sample", "-n", "-3"], "must be >= 1"),
+        (["sample", "-n", "0"], "argument -n: must be >= 1"),
+        (["sample", "--workers", "0"], "argument --workers: must be >= 1"),
+        (["sample", "--seed", "-5"], "argument --seed: must be >= 0"),
         (["sample", "-n", "many"], "expected a whole number"),
         (["check", "/no/such/file.jsonl"], "no such file"),
         (["frobnicate"], "invalid choice"),
@@ -142,3 +148,108 @@ def test_sample_refuses_objects_that_cannot_make_the_task(tmp_path):
     assert not out.exists()  # nothing half-written
     r = run("sample", "--task", "upright", "--objects", f"{f}:3", "-o", str(out))
     assert r.returncode == 2 and "no scene with index 3" in r.stderr
+
+
+# ----------------------------------------------------------- nothing lost, one-line errors
+def test_a_bad_seed_leaves_an_existing_output_as_it_was(tmp_path):
+    keep = tmp_path / "keep.jsonl"
+    keep.write_text("precious\n")
+    r = run("sample", "--seed", "-5", "-o", str(keep))
+    assert r.returncode == 2 and "--seed" in r.stderr.strip().splitlines()[-1]
+    assert keep.read_text() == "precious\n"
+
+
+def test_an_existing_output_is_replaced_only_with_overwrite(tmp_path):
+    out = tmp_path / "on.jsonl"
+    out.write_text("precious\n")
+    r = run("sample", "-n", "2", "-o", str(out))
+    assert r.returncode == 2 and "exists; pass --overwrite" in r.stderr.strip().splitlines()[-1]
+    assert out.read_text() == "precious\n"
+    assert main(["sample", "-n", "2", "-o", str(out), "--overwrite"]) == 0
+    assert len(load_scenes(out)) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["on.jsonl"]  # no temporary left
+    png = tmp_path / "s.png"
+    png.write_bytes(b"old")
+    assert main(["render", str(out), "-o", str(png)]) == 2 and png.read_bytes() == b"old"
+    assert main(["render", str(out), "-o", str(png), "--overwrite"]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_output_folder_is_one_line(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        r = run("sample", "-n", "1", "-o", str(ro / "x.jsonl"))
+    finally:
+        ro.chmod(0o700)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "Permission denied" in r.stderr.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize("where", ["folder", "under_a_file"])
+def test_outputs_that_cannot_be_files_are_one_line(tmp_path, where):
+    (tmp_path / "f").write_text("x")
+    out = tmp_path if where == "folder" else tmp_path / "f" / "x.jsonl"
+    for cmd in (["sample", "-n", "1", "-o", str(out)], ["render", "none.jsonl", "-o", str(out)]):
+        r = run(*cmd)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+        assert lines[0].startswith("scenegen: error: ") and str(out) in lines[0]
+
+
+def _scene_line(**ball):
+    obj = {"name": "s1", "shape": "ball", "radius": 0.03, "position": [0, 0, 0.03], **ball}
+    return json.dumps({"objects": [obj]})
+
+
+@pytest.mark.parametrize(
+    ("line", "needle"),
+    [
+        (_scene_line(radius=1e300), "objects[0].radius' must be at most 10 m"),
+        (_scene_line(position=[0, 0, 1e6]), "objects[0].position' must be within 100 m"),
+        ('{"objects": ' + "[" * 100_000 + "]" * 100_000 + "}", "JSON nested too deeply"),
+    ],
+)
+def test_out_of_range_and_deeply_nested_scenes_are_refused_naming_the_line(tmp_path, line, needle):
+    f = tmp_path / "s.jsonl"
+    f.write_text(_scene_line() + "\n" + line + "\n")
+    for cmd in ("check", "render"):
+        r = run(cmd, str(f), *(["-o", str(tmp_path / "x.png"), "--index", "1"] * (cmd == "render")))
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        last = r.stderr.strip().splitlines()[-1]
+        assert f"{f}, line 2" in last and needle.replace("' ", "': ") in last, last
+
+
+def test_ctrl_c_keeps_what_was_sampled_and_the_old_output(tmp_path):
+    out = tmp_path / "on.jsonl"
+    out.write_text("precious\n")
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "scenegen.cli",
+            "sample",
+            "-n",
+            "100000",
+            "-o",
+            str(out),
+            "--overwrite",
+            "--quiet",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    partial = tmp_path / "on.jsonl.partial"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(
+        p.name.startswith(".on.jsonl.") and p.stat().st_size > 0 for p in tmp_path.iterdir()
+    ):
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=60)[1]
+    assert p.returncode == 130 and "Traceback" not in err, err
+    assert f"of 100000 done, kept in {partial}" in err.strip().splitlines()[-1]
+    assert out.read_text() == "precious\n"
+    assert len(load_scenes(partial)) >= 1

@@ -55,6 +55,9 @@ def test_check_reports_an_unknown_query_symbol(tmp_path, capsys):
     box = SceneObject("X", Box((0.05, 0.05, 0.05)), np.array([0.0, 0.0, 0.025]))
     path = tmp_path / "s.jsonl"
     save_scenes(path, [Scene((box,), query=Query("under", ("X",)))])
-    assert main(["check", str(path), "--json"]) == 0
+    assert main(["check", str(path), "--json"]) == 1  # a scene whose query cannot be answered
     out = capsys.readouterr().out
     assert '"holds": null' in out and "no oracle for symbol 'under'" in out
+    assert main(["check", str(path)]) == 1
+    out, err = capsys.readouterr()
+    assert "no oracle for symbol 'under'" in out and "1 scenes, 0 ok, 1 with problems" in err

@@ -5,7 +5,9 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,9 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from scenegen.errors import SceneFormatError
+from scenegen.errors import OutputExistsError, SceneFormatError
 from scenegen.io import SceneWriter, dumps_scene, iter_scenes, load_scenes, save_scenes
-from scenegen.scene import Query, Scene, SceneObject, Table
+from scenegen.scene import MAX_COORDINATE, Query, Scene, SceneObject, Table
 from scenegen.shapes import Ball, Box, Cylinder, Tray
 
 SETTINGS = settings(
@@ -57,7 +59,7 @@ def _fixed_point(q: np.ndarray) -> np.ndarray | None:
 
 
 lengths = st.floats(min_value=1e-3, max_value=5.0, allow_nan=False, allow_subnormal=False)
-coords = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
+coords = st.floats(min_value=-MAX_COORDINATE, max_value=MAX_COORDINATE, allow_nan=False)
 raw_quaternions = (
     st.tuples(*[st.floats(-1.0, 1.0)] * 4).map(np.array).filter(lambda q: np.linalg.norm(q) > 0.1)
 )
@@ -265,8 +267,9 @@ def test_writer_append_and_stdio(tmp_path, capsys, monkeypatch):
     path = tmp_path / "sub" / "dir" / "s.jsonl"  # parents are created
     with SceneWriter(path) as w:
         w.write(a)
-        # Flushed line by line: readable before the writer is closed.
-        assert load_scenes(path) == [a]
+        # Flushed line by line: readable before the writer is closed, beside the output
+        assert load_scenes(w.file) == [a] and not path.exists()
+        assert Path(w.file).parent == path.parent
     with SceneWriter(path, append=True) as w:
         w.write(b)
         assert w.count == 1
@@ -276,6 +279,24 @@ def test_writer_append_and_stdio(tmp_path, capsys, monkeypatch):
     assert out == dumps_scene(a) + "\n" + dumps_scene(b) + "\n"
     monkeypatch.setattr(sys, "stdin", io.StringIO(out))
     assert load_scenes("-") == [a, b]
+
+
+def test_an_interrupted_writer_keeps_the_old_file_and_a_partial_one(tmp_path):
+    a = Scene((SceneObject("a", Ball(0.1), np.array([0.0, 0.0, 0.1])),))
+    path = tmp_path / "s.jsonl"
+    path.write_text("precious\n")
+    with pytest.raises(KeyboardInterrupt), SceneWriter(path) as w:
+        w.write(a)
+        raise KeyboardInterrupt
+    assert path.read_text() == "precious\n" and w.partial == f"{path}.partial"
+    assert load_scenes(w.partial) == [a]
+    with pytest.raises(OutputExistsError, match="pass --overwrite"):
+        SceneWriter(path, overwrite=False)
+    assert save_scenes(path, [a, a]) == 2 and load_scenes(path) == [a, a]  # the default replaces
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.jsonl", "s.jsonl.partial"]
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask  # as a plain open() makes it
 
 
 def test_blank_lines_are_skipped(tmp_path):
