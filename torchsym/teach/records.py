@@ -30,6 +30,15 @@ question's fresh candidates, and a ``build`` object adds the rest (:class:`Build
 
 ``build`` is absent (or ``null``) where the robot did not build the situation.
 
+An answer taken back is never edited in place: an undo line is appended instead, naming the
+question it takes back (always the last answer standing)::
+
+    {"undo": 3, "at": 1718000020.2}
+
+The question is then asked again, and its new answer follows with the same number.
+:func:`read_session` gives the answers standing (:attr:`SessionFile.records`) and counts the
+undone ones (:attr:`SessionFile.undone`).
+
 :class:`SessionWriter` appends each record with ``write``, ``flush`` and ``os.fsync`` before
 returning: a killed process loses at most the question on screen. :func:`read_session`
 reports a corrupt last line (a crash in the middle of a write) with its file and line number
@@ -345,6 +354,7 @@ class SessionFile:
         valid_bytes: Length of the part of the file that parsed (appending starts here).
         corrupt_line: 1-based number of a corrupt last line that was skipped, or ``None``.
         lines: The 1-based line number of each record.
+        undone: How many answers undo lines took back (they are not in ``records``).
     """
 
     path: Path
@@ -353,6 +363,7 @@ class SessionFile:
     valid_bytes: int
     corrupt_line: int | None = None
     lines: tuple[int, ...] = ()
+    undone: int = 0
 
 
 def read_session(
@@ -407,10 +418,19 @@ def read_session(
     numbers: list[int] = []
     valid = offsets[first_no]
     corrupt: int | None = None
+    undone = 0
     for no, raw in entries[1:]:
         where = f"{name}, line {no}"
         try:
-            rec = AnswerRecord.from_dict(_json(raw, name, no), where)
+            d = _json(raw, name, no)
+            if isinstance(d, Mapping) and "undo" in d:
+                _check_undo(d, records, where)
+                records.pop()
+                numbers.pop()
+                undone += 1
+                valid = offsets[no]
+                continue
+            rec = AnswerRecord.from_dict(d, where)
             if rec.question != len(records) + 1:
                 raise SessionError(
                     f"{where}: question {rec.question} out of order (expected {len(records) + 1})"
@@ -431,7 +451,20 @@ def read_session(
         valid_bytes=min(valid, len(data)),
         corrupt_line=corrupt,
         lines=tuple(numbers),
+        undone=undone,
     )
+
+
+def _check_undo(d: Mapping[str, Any], records: list[AnswerRecord], where: str) -> None:
+    """Refuse an undo line that does not take back the last answer standing."""
+    n = d["undo"]
+    if isinstance(n, bool) or not isinstance(n, int):
+        raise SessionError(f"{where}: field 'undo' must be a question number, got {n!r}")
+    if not records or records[-1].question != n:
+        last = records[-1].question if records else None
+        raise SessionError(
+            f"{where}: undo of question {n}, but the last answer standing is question {last}"
+        )
 
 
 def _json(raw: bytes, name: str, no: int) -> Any:
@@ -506,6 +539,10 @@ class SessionWriter:
     def append(self, record: AnswerRecord) -> None:
         """Write one answer; it is on disk when this returns."""
         self._write(record.to_dict())
+
+    def append_undo(self, question: int, at: float) -> None:
+        """Write that the answer to ``question`` (the last one) is taken back, durably."""
+        self._write({"undo": question, "at": at})
 
     def close(self) -> None:
         """Close the file."""

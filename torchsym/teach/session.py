@@ -320,21 +320,36 @@ class TeachingSession:
         self.clock = clock
         self._lock = threading.RLock()
         self._picture_lock = threading.Lock()
+        self._robot, self._builder = robot, builder
+        self._start()
+        if previous is not None:
+            lines = previous.lines or tuple(r.question + 1 for r in previous.records)
+            for rec, line in zip(previous.records, lines, strict=True):
+                self._replay(rec, line)
+        if previous is not None:
+            self._writer = SessionWriter(self.path, resume=previous)
+        else:
+            self._writer = SessionWriter(self.path, header=config.header())
+        self._advance()
+        self._save_symbol()
+
+    def _start(self) -> None:
+        """A new learner over a new source, before any answer (again for :meth:`undo`)."""
+        setup, c = self.setup, self.config
         self.records: list[AnswerRecord] = []
         self.rates: list[tuple[int, float]] = []  # (labels given, test rate)
         self.finished_reason: str | None = None
-        c = config
         # the one choice between the bank and the robot: the candidate source
         self.robot_source: RobotSource | None = None
         if c.robot:
             self.robot_source = RobotSource(
                 c.symbol,
                 self.symbol.features,
-                robot=robot,
+                robot=self._robot,
                 candidates=min(c.candidates, ROBOT_CANDIDATES),
                 reference=setup.reference,
                 seed=c.seed,
-                builder=builder,
+                builder=self._builder,
             )
             source: RobotSource | SituationBank = self.robot_source
             robot_offer = self.robot_source.offer
@@ -360,16 +375,6 @@ class TeachingSession:
             g = torch.Generator().manual_seed(c.seed)
             self._order = torch.randperm(len(setup.pool), generator=g).tolist()
         self._current: Question | None = None
-        if previous is not None:
-            lines = previous.lines or tuple(r.question + 1 for r in previous.records)
-            for rec, line in zip(previous.records, lines, strict=True):
-                self._replay(rec, line)
-        if previous is not None:
-            self._writer = SessionWriter(self.path, resume=previous)
-        else:
-            self._writer = SessionWriter(self.path, header=config.header())
-        self._advance()
-        self._save_symbol()
 
     # ----------------------------------------------------------------- learner plumbing
     def _rate(self) -> None:
@@ -611,6 +616,51 @@ class TeachingSession:
                 )
             logger.info("question %d (%s): %s", rec.question, q.text, answer)
             return AnswerOutcome(counted=True, record=rec, next=self._current)
+
+    def undo(self, question_id: str | None = None) -> Question | None:
+        """Take back the last answer; its question is asked again.
+
+        An undo line is appended to the session file first (never an edit in place); then
+        the learner is rebuilt from the answers still standing, so it is as if the answer
+        had never been given (a robot session keeps the scene it built for the question).
+
+        Args:
+            question_id: The :attr:`Question.id` of the answer to take back; ``None``: the
+                last, whatever it is. A page sends it, so that two clicks take back one.
+
+        Returns:
+            The question on screen now (the one taken back).
+
+        Raises:
+            StaleQuestionError: With no answer to take back, or when ``question_id`` is not
+                the last one answered.
+        """
+        with self._lock:
+            if not self.records:
+                raise StaleQuestionError("there is no answer to take back")
+            last = self.records[-1]
+            last_id = f"q{last.question}-{last.index}"
+            if question_id is not None and question_id != last_id:
+                raise StaleQuestionError(
+                    f"question {question_id} is not the last one answered ({last_id}); "
+                    "nothing taken back"
+                )
+            self._writer.append_undo(last.question, self.clock())  # durable first
+            keep = self.records[:-1]
+            # an unfitted classifier: no warm start from the answer taken back
+            self.symbol = dataclasses.replace(
+                self.symbol, classifier=self.symbol.classifier.clone_unfitted()
+            )
+            self._start()
+            for line, rec in enumerate(keep, start=2):  # as a file without undo lines
+                self._replay(rec, line)
+            if self.robot_source is not None and self._started and last.phase == "query":
+                where = f"{self.path}, undo of question {last.question}"
+                self.robot_source.replay(self._recorded_build(last, where), last.index)
+            self._advance()
+            self._save_symbol()
+            logger.info("question %d (%s) taken back", last.question, last.answer)
+            return self._current
 
     def pictures(self, question: Question) -> list[Path]:
         """The question's pictures from the two :data:`VIEWS` (rendered once)."""

@@ -4,8 +4,9 @@ Works over ssh with no display: each question is a text description of the scene
 object's readable name, position, size and tilt; the arguments marked ``*``), the path of a
 rendered picture from each of the two viewpoints (to open, or copy, if you like), what the
 robot believes and expects to learn, in a robot session how the robot built the scene
-(operations, failed ones), and a prompt ending in ``[y/n/s]``. End of input
-(Ctrl-D) or Ctrl-C stops; every answer given is already in the session file.
+(operations, failed ones), and a prompt ending in ``[y/n/s]``. ``u`` takes back the last
+answer (:meth:`~torchsym.teach.session.TeachingSession.undo`) and asks its question again. End
+of input (Ctrl-D) or Ctrl-C stops; every answer given is already in the session file.
 """
 
 from __future__ import annotations
@@ -17,7 +18,13 @@ from typing import TextIO
 
 from torchsym.teach.questions import Question, describe_situation
 from torchsym.teach.records import SessionFile
-from torchsym.teach.session import GAIN_MEANING, TeachingConfig, TeachingSession, prepare
+from torchsym.teach.session import (
+    GAIN_MEANING,
+    StaleQuestionError,
+    TeachingConfig,
+    TeachingSession,
+    prepare,
+)
 
 __all__ = ["PROMPT", "ask", "parse_answer", "run_terminal"]
 
@@ -25,6 +32,7 @@ PROMPT = "Your answer [y/n/s]: "
 """The prompt (yes / no / skip)."""
 
 _WORDS = {"y": "yes", "yes": "yes", "n": "no", "no": "no", "s": "skip", "skip": "skip"}
+_UNDO = ("u", "undo")
 
 
 def parse_answer(text: str) -> str | None:
@@ -53,6 +61,9 @@ def ask(
         out: Where the question is written.
         pictures: Render the two pictures and print their paths.
 
+    Returns:
+        ``"yes"``, ``"no"``, ``"skip"``, or ``"undo"`` (take back the last answer).
+
     Raises:
         EOFError: At the end of input.
     """
@@ -76,9 +87,14 @@ def ask(
     if pictures:
         paths = ", ".join(os.fspath(p.resolve()) for p in session.pictures(q))
         print(f"  pictures: {paths}", file=out)
+    if session.records:
+        print("  (u takes back your last answer)", file=out)
     out.flush()
     while True:
-        answer = parse_answer(read(PROMPT))
+        typed = read(PROMPT)
+        if typed.strip().lower() in _UNDO and session.records:
+            return "undo"
+        answer = parse_answer(typed)
         if answer is not None:
             return answer
         print("  please answer y (yes), n (no) or s (skip)", file=out, flush=True)
@@ -116,7 +132,15 @@ def run_terminal(
             print(f"resumed {path}: {len(previous.records)} answers replayed", file=out)
         q = session.current_question()
         while q is not None:
-            q = session.answer(q.id, ask(session, q, read, out, pictures)).next
+            answer = ask(session, q, read, out, pictures)
+            if answer != "undo":
+                q = session.answer(q.id, answer).next
+                continue
+            try:
+                q = session.undo()
+                print("  taken back: that question again", file=out)
+            except StaleQuestionError as e:
+                print(f"  {e}", file=out)
     except (EOFError, KeyboardInterrupt):
         n = len(session.records)
         print(f"\nstopped; {n} answers are in {path} (resume with --resume)", file=out)

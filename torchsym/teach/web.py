@@ -10,7 +10,10 @@ internet) and a small JSON API over a :class:`~torchsym.teach.session.TeachingSe
 - ``GET /api/picture/QUESTION_ID/VIEW`` a PNG of the question's situation from one of the two
   :data:`~torchsym.teach.session.VIEWS` (rendered by :mod:`scenegen.render`);
 - ``POST /api/answer`` with ``{"question": ID, "answer": "yes" | "no" | "skip"}``: 200 with the
-  new state, or 409 for a question that is not on screen (not counted).
+  new state, or 409 for a question that is not on screen (not counted);
+- ``POST /api/undo`` with ``{"question": ID}`` (``last_answer.id`` of the state): takes that
+  answer back (:meth:`~torchsym.teach.session.TeachingSession.undo`), 200 with the state
+  (the question asked again), or 409 when it is not the last answer.
 
 It binds 127.0.0.1 unless told otherwise, and answers only requests that name it in their
 ``Host`` header; an answer must also come from the page itself (its ``Origin``, JSON, and the
@@ -143,6 +146,7 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
                 {"view": name, "url": f"/api/picture/{q.id}/{name}"} for name, _, _ in VIEWS
             ],
         }
+    last = session.records[-1] if session.records else None
     recent = []
     for r in session.records[-5:]:
         labels = object_labels(Scene.from_dict(r.situation))
@@ -161,6 +165,9 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
         "question": question,
         "rates": [[n, r] for n, r in session.rates],
         "recent": recent,
+        "last_answer": None
+        if last is None
+        else {"id": f"q{last.question}-{last.index}", "answer": last.answer},
         "done": session.finished,
         "summary": summary,
     }
@@ -245,23 +252,34 @@ class _Handler(BaseHTTPRequestHandler):
     def _post(self, n: int) -> None:
         session = self.server.session
         raw = self.rfile.read(n)
-        if self.path != "/api/answer":
+        if self.path not in ("/api/answer", "/api/undo"):
             self._json(HTTPStatus.NOT_FOUND, {"error": f"no such endpoint: {self.path}"})
             return
+        undo = self.path == "/api/undo"
         try:
             body = parse_body(raw)
         except RequestRefusedError as e:
             self._refuse(e, close=False)
             return
         try:
-            qid, answer = body["question"], body["answer"]
+            qid, answer = body["question"], "undo" if undo else body["answer"]
             if not isinstance(qid, str) or not isinstance(answer, str):
                 raise TypeError("question and answer must be strings")
         except (KeyError, TypeError) as e:
-            self._json(HTTPStatus.BAD_REQUEST, {"error": f"expected {{question, answer}}: {e}"})
+            want = "{question}" if undo else "{question, answer}"
+            self._json(HTTPStatus.BAD_REQUEST, {"error": f"expected {want}: {e}"})
             return
         if session is None:
             self._json(HTTPStatus.SERVICE_UNAVAILABLE, {"error": "the session is not ready"})
+            return
+        if undo:
+            try:
+                session.undo(qid)
+            except StaleQuestionError as e:
+                self._json(HTTPStatus.CONFLICT, {"error": str(e), "state": session_state(session)})
+                return
+            self.server.done.clear()
+            self._json(HTTPStatus.OK, {"state": session_state(session)})
             return
         try:
             outcome = session.answer(qid, answer)

@@ -433,3 +433,79 @@ def test_an_answer_the_learner_cannot_take_is_on_disk_once_and_resume_retries(
     monkeypatch.setattr(model, "fit", fit)
     resumed = _resume(setup, config, path)
     assert resumed.current_question().number == 2 and resumed.learner.labels == 2
+
+
+# ------------------------------------------------------------------------------ undo
+def test_undo_asks_again_and_equals_a_session_without_the_answer(demo_setup, tmp_path):
+    config, setup = demo_setup
+    path = tmp_path / "s.jsonl"
+    session = _start(setup, config, path)
+    with pytest.raises(StaleQuestionError, match="no answer to take back"):
+        session.undo()
+    first, second = _answer(session, ["yes", "no"])
+    with pytest.raises(StaleQuestionError, match="not the last one answered"):
+        session.undo(first)
+    back = session.undo(second)
+    assert back.id == second and session.current_question().id == second
+    assert len(session.records) == 1 and session.labels_given == 1
+    _answer(session, ["yes", "no"])  # a different answer this time, then one more
+
+    # the same answers without the mistake, in a session of their own
+    clean = _start(setup, config, tmp_path / "clean.jsonl")
+    assert _answer(clean, ["yes", "yes", "no"])[1] == second
+    a, b = clean.learner, session.learner
+    torch.testing.assert_close(b.X, a.X, rtol=0, atol=0)
+    torch.testing.assert_close(b.y, a.y, rtol=0, atol=0)
+    torch.testing.assert_close(
+        b.model.predict_proba(setup.X_test), a.model.predict_proba(setup.X_test)
+    )
+    assert session.current_question().id == clean.current_question().id
+    assert [r for _, r in session.rates] == [r for _, r in clean.rates][: len(session.rates)]
+
+    # on disk: an undo line appended, never an edit; read and resumed as the answers standing
+    lines = path.read_text().splitlines()
+    assert json.loads(lines[3])["undo"] == 2 and len(lines) == 6
+    f = read_session(path)
+    assert [r.answer for r in f.records] == ["yes", "yes", "no"] and f.undone == 1
+    session.close()
+    resumed = _resume(setup, config, path)
+    assert resumed.current_question().id == clean.current_question().id
+    torch.testing.assert_close(
+        resumed.learner.model.predict_proba(setup.X_test), a.model.predict_proba(setup.X_test)
+    )
+
+
+def test_a_finished_session_can_take_its_last_answer_back(demo_setup, tmp_path):
+    config, setup = demo_setup
+    session = _start(setup, config, tmp_path / "s.jsonl")
+    ids = _answer(session, ["yes", "no", "no", "yes"])
+    assert session.finished
+    assert session.undo().id == ids[-1] and not session.finished
+    assert session.labels_given == config.queries - 1
+
+
+def test_a_bad_undo_line_is_refused_naming_the_line(demo_setup, tmp_path):
+    config, setup = demo_setup
+    path = tmp_path / "s.jsonl"
+    session = _start(setup, config, path)
+    _answer(session, ["yes", "no"])
+    session.close()
+    text = path.read_text()
+    path.write_text(text + '{"undo": 1, "at": 0}\n' + text.splitlines()[-1] + "\n")
+    with pytest.raises(SessionError, match=r"line 4: undo of question 1, but the last answer"):
+        read_session(path)
+
+
+def test_undo_in_a_robot_session_keeps_the_built_scene(robot_setup, tmp_path):
+    config, setup = robot_setup
+    builder = CountingBuilder()
+    session = _robot(setup, config, tmp_path / "s.jsonl", builder=builder)
+    _answer(session, ["yes"])
+    built = builder.calls
+    q = session.current_question()
+    session.answer(q.id, "no")
+    back = session.undo()
+    assert builder.calls == built + 1  # the next build was made, the re-asked one was not rebuilt
+    assert back.id == q.id
+    assert back.situation.scene.to_dict() == q.situation.scene.to_dict()
+    torch.testing.assert_close(back.offer.features, q.offer.features, rtol=0, atol=0)

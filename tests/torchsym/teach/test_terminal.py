@@ -96,3 +96,17 @@ def test_end_of_input_stops_and_resume_continues(tmp_path):
     assert "resumed" in text and "all 2 questions answered: 1 yes, 1 no" in text
     assert re.search(r"Question 2 .*\n  (Is on.*)", text).group(1) == asked[0]
     assert [r.answer for r in read_session(path).records] == ["yes", "no"]
+
+
+def test_u_takes_back_the_last_answer(tmp_path):
+    config = TeachingConfig(symbol="on", queries=2, pool=100, candidates=20, reference=20, test=100)
+    path = tmp_path / "s.jsonl"
+    typed = iter(["u", "y", "u", "n", "y"])  # u before any answer is no answer
+    out = io.StringIO()
+    config, prev = open_session(path, config, resume=False)
+    assert run_terminal(config, path, prev, None, lambda _: next(typed), out, False) == 0
+    text = out.getvalue()
+    assert "please answer y" in text and "taken back: that question again" in text
+    assert text.count("Question 1 (0 of 2 labels so far)") == 2
+    f = read_session(path)
+    assert [r.answer for r in f.records] == ["no", "yes"] and f.undone == 1

@@ -93,6 +93,16 @@ def test_the_api_serves_the_page_the_question_and_takes_answers(served):
     q2 = body["state"]["question"]
     assert _post(url + "api/answer", {"question": q2["id"], "answer": "maybe"})[0] == 400
     assert len(read_session(session.path).records) == 1
+    status, body = _post(url + "api/undo", {"question": "q9-9"})
+    assert status == 409 and "not the last one answered" in body["error"]
+    last = body["state"]["last_answer"]
+    assert last == {"id": q["id"], "answer": "yes"}
+    status, body = _post(url + "api/undo", {"question": last["id"]})
+    assert status == 200 and body["state"]["question"]["id"] == q["id"]  # asked again
+    assert body["state"]["labels"] == 0 and body["state"]["last_answer"] is None
+    assert read_session(session.path).records == () and read_session(session.path).undone == 1
+    assert _post(url + "api/undo", {"question": last["id"]})[0] == 409  # once only
+    assert _post(url + "api/answer", {"question": q["id"], "answer": "yes"})[0] == 200
     assert _post(url + "api/answer", {"question": q2["id"], "answer": "no"})[0] == 200
     state = json.loads(_get(url + "api/state")[2])
     assert state["done"] and state["question"] is None and state["summary"]["labels"] == 2
@@ -295,12 +305,19 @@ def test_teaching_in_the_browser_end_to_end(page, tmp_path):
     try:
         page.goto(teach.url)
         _click(page, "No", 1)
+        second = _state(teach.url)["question"]
+        _click(page, "No", 2)
+        page.keyboard.press("u")  # take the second answer back: the same question again
+        expect(page.locator("#count")).to_contain_text("1 of 3 labels")
+        expect(page.locator("#question")).to_have_text(second["text"])
+        assert _state(teach.url)["question"]["id"] == second["id"]
         _click(page, "Yes", 2)
         third = _state(teach.url)["question"]
         assert third["number"] == 3
     finally:
         teach.kill()  # SIGKILL: no chance to clean up
     before = s2.read_bytes()
+    assert b'"undo": 2' in before  # appended, never an edit in place
     assert [r.answer for r in read_session(s2).records] == ["no", "yes"]
     teach = _Teach(s2, pt2, "--resume")
     try:
