@@ -50,11 +50,17 @@ def iter_scenes(path: str | os.PathLike[str]) -> Iterator[Scene]:
         SceneFormatError: On the first bad line, naming file, line and field.
     """
     name = str(path)
-    stream: IO[str]
     own = name != "-"
-    stream = open(path, encoding="utf-8") if own else sys.stdin  # noqa: SIM115
+    # bytes, decoded line by line, so that a line that is not UTF-8 is named like any other
+    stream: IO[bytes] | IO[str] = (
+        open(path, "rb") if own else getattr(sys.stdin, "buffer", sys.stdin)  # noqa: SIM115
+    )
     try:
-        for lineno, line in enumerate(stream, start=1):
+        for lineno, raw in enumerate(stream, start=1):
+            try:
+                line = raw.decode("utf-8") if isinstance(raw, bytes) else raw
+            except UnicodeDecodeError as e:
+                raise SceneFormatError(f"not UTF-8 text ({e.reason})", None, name, lineno) from None
             if not line.strip():
                 continue
             try:
