@@ -23,6 +23,7 @@ from torchsym.errors import InputDataError
 from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import LatentPosterior, model_dim
 from torchsym.models.link import Link
+from torchsym.models.noise import model_label_noise
 
 __all__ = ["AcquisitionFunction", "check_inputs"]
 
@@ -87,11 +88,25 @@ class AcquisitionFunction(torch.nn.Module, ABC):
     Raises:
         UnknownLinkError: If the link cannot be told or contradicts the model (a
             ``ValueError``).
+
+    The entropy criteria score the teacher's answers under the model's label noise
+    (:attr:`label_noise`).
     """
 
     def __init__(self, model: LatentPosterior | GP | Any, *, link: Link | None = None) -> None:
         super().__init__()
         self.model = as_latent_posterior(model, link)
+
+    @property
+    def label_noise(self) -> float | Tensor:
+        """The flip rate of the teacher's answers: the model's, read at each call.
+
+        :func:`~torchsym.models.noise.model_label_noise` of :attr:`model`: its
+        ``label_noise`` (e.g.
+        :attr:`~torchsym.models.gp_classifier.GPSymbolClassifier.label_noise`, a float or
+        one per batch member), else its likelihood's; 0 for a model that declares none.
+        """
+        return model_label_noise(self.model)
 
     @abstractmethod
     def forward(self, X: Tensor) -> Tensor:

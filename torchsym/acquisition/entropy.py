@@ -46,6 +46,16 @@ tetrachoric series ``sum_j rho^(j+1) / (j+1) g_j(hc) g_j(hr)`` in Hermite functi
 Gauss-Legendre nodes are held as buffers of :class:`GlobalEntropyReduction`, so
 ``.to(device)`` moves them.
 
+Label noise. A teacher who flips each answer with probability ``eps`` (the flip likelihood of
+:mod:`torchsym.models.noise`, which a model declares as ``label_noise``) is scored through two
+independent binary symmetric channels: ``P(y = 1) = eps + (1 - 2 eps) Phi(h)`` for the local
+criterion and each margin of the table, and the noise-free table pushed through the channels,
+``T P T^T`` with ``T = [[1 - eps, eps], [eps, 1 - eps]]``. The product of the margins goes to
+the product of the flipped margins and the dependence term to ``(1 - 2 eps)^2 delta``, so the
+closed form keeps its shape: flipped ``p``, scaled ``delta``. Both labels are the teacher's
+answers (the entropy of the reference's answer is what the local criterion scores there too).
+``eps = 0`` runs the noise-free code unchanged.
+
 Two approximations, for comparison and as the paper's reference:
 
 * ``method="adf"``: one assumed-density (EP site) update of ``f_c`` per label ``y``
@@ -104,6 +114,7 @@ from torchsym.acquisition.bvn import (
 from torchsym.errors import InputDataError
 from torchsym.models.base import LatentPosterior, cross_covariance_fn, reveals_unbatched
 from torchsym.models.link import Link
+from torchsym.models.noise import flip_probability, is_noiseless, model_label_noise, noise_for
 
 __all__ = [
     "GlobalEntropyReduction",
@@ -147,20 +158,41 @@ def _entropy_of_h(h: Tensor) -> Tensor:
     )
 
 
+def _label_entropy(h: Tensor, eps: float | Tensor) -> Tensor:
+    """Binary entropy of the flipped ``eps + (1 - 2 eps) Phi(h)`` (``eps`` broadcast)."""
+    if is_noiseless(eps):
+        return _entropy_of_h(h)
+    p = flip_probability(torch.special.ndtr(h), eps)
+    q = flip_probability(torch.special.ndtr(-h), eps)
+    return -(torch.special.xlogy(p, p) + torch.special.xlogy(q, q))
+
+
 class _Side(NamedTuple):
     """Per-point quantities of one side (candidates or references) of the pair table."""
 
     h: Tensor  # mean / sqrt(1 + var)
     inv_s: Tensor  # 1 / sqrt(1 + var)
-    p: Tensor  # Phi(h) = P(y = 1)
-    q: Tensor  # Phi(-h) = P(y = 0)
+    p: Tensor  # Phi(h) = P(y = 1), flipped under label noise
+    q: Tensor  # Phi(-h) = P(y = 0), flipped under label noise
     entropy: Tensor  # H(y)
     g: list[Tensor]  # Hermite functions g_j(h), j < _SERIES_TERMS
+    gain: float | Tensor = 1.0  # 1 - 2 eps: the channel's factor on the dependence term
 
 
-def _side(mean: Tensor, var: Tensor) -> _Side:
+def _side(mean: Tensor, var: Tensor, eps: float | Tensor = 0.0) -> _Side:
+    """One side's quantities; ``eps`` broadcasts with ``mean`` (a float, or ``batch x 1 x 1``)."""
     inv_s = torch.rsqrt(1 + var)
     h = mean * inv_s
+    if not is_noiseless(eps):
+        return _Side(
+            h,
+            inv_s,
+            flip_probability(torch.special.ndtr(h), eps),
+            flip_probability(torch.special.ndtr(-h), eps),
+            _label_entropy(h, eps),
+            hermite_functions(h, _SERIES_TERMS),
+            1.0 - 2.0 * eps,
+        )
     return _Side(
         h,
         inv_s,
@@ -191,6 +223,8 @@ def _pair_table_entropy(c: _Side, r: _Side, cov: Tensor, rules: Rules | None) ->
     big = (rho.abs() >= _SERIES_RHO).nonzero(as_tuple=True)  # few pairs, usually
     if big[0].numel():
         delta[big] = bvn_delta(c.h.expand(shape)[big], r.h.expand(shape)[big], rho[big], rules)
+    if not (is_noiseless(1.0 - c.gain) and is_noiseless(1.0 - r.gain)):
+        delta.mul_(c.gain * r.gain)  # the two flip channels: (1 - 2 eps_c)(1 - 2 eps_r) delta
     # p log p as p * log(p) on p clamped to the smallest normal number: much faster than entr
     tiny = torch.finfo(delta.dtype).tiny
     p11 = delta.addcmul_(c.p, r.p).clamp_(tiny, 1)  # in place: delta is not needed any more
@@ -212,13 +246,16 @@ def probit_mutual_information(
     var_r: Tensor,
     cov: Tensor,
     rules: Rules | None = None,
+    *,
+    label_noise: float | Tensor = 0.0,
 ) -> Tensor:
     r"""``I(y_c; y_r)`` for probit labels of jointly Gaussian latents (nats, elementwise).
 
-    ``y = 1[f + eps > 0]``, ``eps ~ N(0, 1)``; ``(f_c, f_r)`` Gaussian with the given means,
+    ``y = 1[f + e > 0]``, ``e ~ N(0, 1)``; ``(f_c, f_r)`` Gaussian with the given means,
     variances and covariance. ``I = H(y_c) + H(y_r) - H(y_c, y_r)`` with the table from
     ``delta = Phi2 - Phi Phi`` (module docstring); ``>= 0`` (clamped against rounding).
-    Absolute error about ``1e-15`` in float64.
+    Absolute error about ``1e-15`` in float64. With ``label_noise`` both labels are flipped
+    independently with that probability (the table through two flip channels).
 
     Args:
         mean_c: Means of ``f_c``; all arguments broadcast together (e.g. ``batch x N x 1``).
@@ -227,6 +264,8 @@ def probit_mutual_information(
         var_r: Variances of ``f_r``.
         cov: ``Cov[f_c, f_r]`` (e.g. ``batch x N x K``).
         rules: Optional Gauss-Legendre rules (see :func:`bivariate_normal_cdf`).
+        label_noise: The flip rate ``eps`` in ``[0, 0.5)`` of both labels, a float or a
+            tensor broadcastable with the others.
 
     Returns:
         The mutual information, the broadcast shape.
@@ -238,7 +277,7 @@ def probit_mutual_information(
         >>> float(probit_mutual_information(t, v, t, v, t))  # independent labels
         0.0
     """
-    c, r = _side(mean_c, var_c), _side(mean_r, var_r)
+    c, r = _side(mean_c, var_c, label_noise), _side(mean_r, var_r, label_noise)
     ent = _pair_table_entropy(c, r, cov, rules)
     return ((c.entropy + r.entropy) - ent).clamp_(min=0)
 
@@ -249,23 +288,36 @@ def _flattens(X: Tensor, model: LatentPosterior) -> bool:
 
 
 def _adf_reduction(
-    mean_c: Tensor, var_c: Tensor, mean_r: Tensor, var_r: Tensor, cov: Tensor
+    mean_c: Tensor,
+    var_c: Tensor,
+    mean_r: Tensor,
+    var_r: Tensor,
+    cov: Tensor,
+    eps: float | Tensor = 0.0,
 ) -> Tensor:
-    """``H(y_r) - E_y[H(y_r | ADF update with (c, y))]``, elementwise (see module docstring)."""
+    """``H(y_r) - E_y[H(y_r | ADF update with (c, y))]``, elementwise (see module docstring).
+
+    Under label noise ``eps`` the site update is the flip likelihood's: the same formulas with
+    ``lam = (1 - 2 eps) N(z) / (eps + (1 - 2 eps) Phi(z))``, and both labels flipped.
+    """
     sc = torch.sqrt(1 + var_c)
     h_c = mean_c / sc
-    pc = torch.special.ndtr(h_c)
+    pc = flip_probability(torch.special.ndtr(h_c), eps)
     beta = cov / var_c  # regression of f_r on f_c
     expected = torch.zeros((), dtype=cov.dtype, device=cov.device)
     for s, weight in ((1.0, pc), (-1.0, 1 - pc)):
         z = s * h_c
-        lam = torch.exp(-0.5 * z * z - 0.5 * math.log(_TWO_PI) - torch.special.log_ndtr(z))
+        if is_noiseless(eps):
+            lam = torch.exp(-0.5 * z * z - 0.5 * math.log(_TWO_PI) - torch.special.log_ndtr(z))
+        else:
+            pdf = torch.exp(-0.5 * z * z - 0.5 * math.log(_TWO_PI))
+            lam = (1 - 2 * eps) * pdf / flip_probability(torch.special.ndtr(z), eps)
         m_new = mean_c + s * var_c * lam / sc
         v_new = (var_c - var_c**2 * lam * (z + lam) / (1 + var_c)).clamp(min=0)
         mr_new = mean_r + beta * (m_new - mean_c)
         vr_new = (var_r - beta**2 * (var_c - v_new)).clamp(min=0)
-        expected = expected + weight * _entropy_of_h(mr_new / torch.sqrt(1 + vr_new))
-    return _entropy_of_h(mean_r / torch.sqrt(1 + var_r)) - expected
+        expected = expected + weight * _label_entropy(mr_new / torch.sqrt(1 + vr_new), eps)
+    return _label_entropy(mean_r / torch.sqrt(1 + var_r), eps) - expected
 
 
 # --------------------------------------------------------------------------- modules
@@ -273,7 +325,9 @@ class LocalEntropy(AcquisitionFunction):
     """Predictive entropy ``H(y | x, D)`` (paper eq. 4), in nats.
 
     ``p = Phi(mu / sqrt(1 + s2))`` from the latent marginals; computed from ``log_ndtr`` so
-    that it stays accurate for confident predictions.
+    that it stays accurate for confident predictions. Under the model's label noise ``eps``
+    (:attr:`~torchsym.acquisition.base.AcquisitionFunction.label_noise`) the entropy of the
+    teacher's answer, ``eps + (1 - 2 eps) p``.
 
     Example:
         >>> import torch
@@ -295,13 +349,15 @@ class LocalEntropy(AcquisitionFunction):
         if _flattens(X, self.model):  # t-batches of one model: one set of inputs
             return self(X.reshape(-1, X.shape[-1])).reshape(X.shape[:-1])
         mean, var = self.model.marginals(X)  # batch x N
-        return _entropy_of_h(mean / torch.sqrt(1 + var))
+        return _label_entropy(mean / torch.sqrt(1 + var), noise_for(self.label_noise, mean))
 
 
 class GlobalEntropyReduction(AcquisitionFunction):
     """Expected reduction of the integrated entropy over references (paper eqs. 2-3).
 
-    ``score(c) = mean_r [H(y_r | D) - E_{y_c} H(y_r | D u {(x_c, y_c)})]``.
+    ``score(c) = mean_r [H(y_r | D) - E_{y_c} H(y_r | D u {(x_c, y_c)})]``; under the
+    model's label noise (:attr:`~torchsym.acquisition.base.AcquisitionFunction.label_noise`)
+    of the teacher's flipped answers (module docstring), by every method.
 
     Args:
         model: The model (see :class:`~torchsym.acquisition.base.AcquisitionFunction`);
@@ -376,6 +432,7 @@ class GlobalEntropyReduction(AcquisitionFunction):
         mean_r, var_r = mean_r.unsqueeze(-2), var_r.unsqueeze(-2)  # batch x 1 x K
         mean_c, var_c = model.marginals(X)  # batch x N
         mean_c, var_c = mean_c.unsqueeze(-1), var_c.unsqueeze(-1)  # batch x N x 1
+        eps = noise_for(self.label_noise, mean_c, 2)  # a float or batch x 1 x 1
         chunk = self.chunk_size
         if chunk is None:
             batch = torch.broadcast_shapes(mean_c.shape[:-2], mean_r.shape[:-2])
@@ -384,7 +441,7 @@ class GlobalEntropyReduction(AcquisitionFunction):
             # the buffers follow the module, the computation the model's device
             dev = mean_r.device
             rules = {n: (u.to(dev), w.to(dev)) for n, (u, w) in self._rules().items()}
-            side_r = _side(mean_r, var_r)  # reference side once: batch x 1 x K
+            side_r = _side(mean_r, var_r, eps)  # reference side once: batch x 1 x K
             h_r = side_r.entropy.mean(-1)  # batch x 1
         cov_ref = cross_covariance_fn(model, X_ref)  # the reference side once, where it can
         fetch = chunk  # candidates per cross-covariance call
@@ -401,11 +458,11 @@ class GlobalEntropyReduction(AcquisitionFunction):
             cov = block[..., i % fetch : i % fetch + chunk, :]  # batch x Nc x K
             if self.method == "closed_form":
                 # mean_r I(c; r) = H(y_c) + mean_r H(y_r) - mean_r H(y_c, y_r)
-                side_c = _side(mc, vc)  # batch x Nc x 1
+                side_c = _side(mc, vc, eps)  # batch x Nc x 1
                 ent = _pair_table_entropy(side_c, side_r, cov, rules).mean(-1)
                 s = (side_c.entropy.squeeze(-1) + h_r - ent).clamp_(min=0)
             else:
-                s = _adf_reduction(mc, vc, mean_r, var_r, cov).mean(-1)
+                s = _adf_reduction(mc, vc, mean_r, var_r, cov, eps).mean(-1)
             out.append(s)  # batch x Nc
         return torch.cat(out, dim=-1)
 
@@ -418,8 +475,8 @@ class GlobalEntropyReduction(AcquisitionFunction):
         X = X.to(tX).expand(*batch, *X.shape[-2:])
         n_pool, n, d = X.shape[-2], tX.shape[-2], tX.shape[-1]
         X_ref = self.reference_X.to(tX)
-        p_now = model.predict_proba(X)  # batch x N
-        h_now = binary_entropy(model.predict_proba(X_ref)).mean(-1, keepdim=True)  # batch x 1
+        p_now = _answer_proba(model, X)  # batch x N
+        h_now = binary_entropy(_answer_proba(model, X_ref)).mean(-1, keepdim=True)  # batch x 1
         chunk = self.chunk_size or n_pool
         labels = torch.tensor([0.0, 1.0], dtype=tX.dtype, device=tX.device)
         expected = []
@@ -445,11 +502,17 @@ class GlobalEntropyReduction(AcquisitionFunction):
             if X_ref.dim() > 2:  # batch x K x d -> (batch * m * 2) x K x d
                 Xr = X_ref[..., None, None, :, :].expand(*batch, m, 2, *X_ref.shape[-2:])
                 Xr = Xr.reshape(-1, *X_ref.shape[-2:])
-            h = binary_entropy(refit.predict_proba(Xr)).mean(-1).reshape(*batch, m, 2)
+            h = binary_entropy(_answer_proba(refit, Xr)).mean(-1).reshape(*batch, m, 2)
             expected.append(h)
         h_new = torch.cat(expected, dim=-2)  # batch x N x 2
         e = (1 - p_now) * h_new[..., 0] + p_now * h_new[..., 1]
         return h_now - e
+
+
+def _answer_proba(model: Any, X: Tensor) -> Tensor:
+    """``P(the teacher says yes)`` at ``X``: ``predict_proba`` through the flip channel."""
+    p = model.predict_proba(X)  # batch x N
+    return flip_probability(p, noise_for(model_label_noise(model), p))
 
 
 # --------------------------------------------------------------------------- functional

@@ -55,6 +55,12 @@ H(table(s))]``. The expectation over ``xi`` is done by quadrature, exact in ``(c
   use). Cost ``N K Q`` bivariate normal evaluations (53 s at ``N = 500``, ``K = 100``,
   ``Q = 1024`` on one loaded core).
 
+Label noise: :func:`pending_scores` scores a model with label noise
+(:func:`~torchsym.models.noise.model_label_noise`) by the flipped closed forms of
+:mod:`torchsym.acquisition.entropy` when nothing is pending, and refuses pending points (the
+pending answers would be flipped too, which the orthant sums do not model yet);
+:func:`conditional_scores` works on moments and is noise-free.
+
 Shapes (``docs/index.md``): candidates ``batch x N x d``, pending ``m x d`` (or
 ``batch x m x d``), references ``K x d`` (or ``batch x K x d``); scores ``batch x N``, nats.
 Memory: the pair work is chunked over candidates and references, ``batch * N_c * K_c * Q`` at
@@ -84,6 +90,7 @@ from torch import Tensor
 
 from torchsym.acquisition.base import check_inputs
 from torchsym.acquisition.bvn import bvn_delta, gauss_legendre_01
+from torchsym.acquisition.entropy import GlobalEntropyReduction, LocalEntropy
 from torchsym.errors import InputDataError
 from torchsym.models.adapt import as_latent_posterior
 from torchsym.models.base import (
@@ -94,6 +101,7 @@ from torchsym.models.base import (
     reveals_unbatched,
 )
 from torchsym.models.link import Link
+from torchsym.models.noise import is_noiseless, model_label_noise
 from torchsym.models.posterior import safe_cholesky
 
 __all__ = [
@@ -292,7 +300,7 @@ def conditional_scores(
 
     The numerical core of :func:`pending_scores` (module docstring), for callers that hold the
     moments already (the BoTorch q-batch, whose chain-rule terms share one posterior call).
-    All arguments broadcast in their ``batch`` dimensions; probit units.
+    All arguments broadcast in their ``batch`` dimensions; probit units, noise-free labels.
 
     Args:
         mean_s: Means of the pending latents ``f_S``, ``batch x m`` (``m = 0`` allowed).
@@ -399,7 +407,8 @@ def pending_scores(
 
     Raises:
         InputDataError: Naming the argument, for inputs of the wrong shape or width, NaN, an
-            empty set, or too many pending points (a ``ValueError``).
+            empty set, too many pending points, or pending points of a model with label noise
+            (a ``ValueError``).
         UnknownLinkError: If the model's link cannot be told.
     """
     post = as_latent_posterior(model, link)
@@ -408,6 +417,14 @@ def pending_scores(
     if X_ref is not None:
         X_ref = check_inputs(X_ref, "X_ref", d, "reference set")
     Xp = _check_pending(X_pending, d)
+    if not is_noiseless(model_label_noise(post)):
+        if Xp is not None:
+            raise InputDataError(
+                "X_pending: the pending criteria do not model label noise yet; the model's "
+                "label_noise is not 0 (score without pending points)"
+            )
+        info = None if X_ref is None else GlobalEntropyReduction(post, X_ref)(X)
+        return ConditionalScores(entropy=LocalEntropy(post)(X), information=info)
     if X.dim() > 2 and _flat(post, X_ref, Xp):  # t-batches of one model: one pool
         flat = pending_scores(  # post is in probit units already
             post,

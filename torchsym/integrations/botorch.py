@@ -82,6 +82,7 @@ from torchsym.models.base import (
 )
 from torchsym.models.botorch import is_botorch_model
 from torchsym.models.link import Link
+from torchsym.models.noise import is_noiseless, model_label_noise
 from torchsym.models.posterior import joint_posterior
 
 __all__ = [
@@ -140,6 +141,11 @@ class TorchsymModel(Model):
         super().__init__()
         self.latent = as_latent_posterior(model, link)
         self.likelihood = BernoulliLikelihood()  # what BoTorch code reads: probit labels
+
+    @property
+    def label_noise(self) -> float | Tensor:
+        """The wrapped model's flip rate (:func:`~torchsym.models.noise.model_label_noise`)."""
+        return model_label_noise(self.latent)
 
     @property
     def num_outputs(self) -> int:
@@ -232,6 +238,12 @@ class _PendingMixin:
             model = TorchsymModel(model, link=link)
         AcquisitionFunction.__init__(self, model)  # type: ignore[arg-type]
         self.latent = as_latent_posterior(model, None if isinstance(model, TorchsymModel) else link)
+        if not is_noiseless(model_label_noise(self.latent)):
+            raise UnsupportedError(
+                f"{type(self).__name__}: the model has label noise, and the joint gain of "
+                "flipped answers over a q-batch is not implemented; use the model's own "
+                "criteria (torchsym.acquisition), which take it into account"
+            )
         self.qmc_samples, self.seed = qmc_samples, seed
 
     def set_X_pending(self, X_pending: Tensor | None = None) -> None:  # noqa: N802

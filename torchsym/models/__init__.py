@@ -19,6 +19,10 @@ the rest of torchsym needs of a model is :class:`LatentPosterior` (``marginals``
   over a covariance operator factorised only on demand, with escalating jitter.
 * :mod:`~torchsym.models.link`: the link ``Phi(f)`` or ``sigmoid(f)``; a logistic model is scored
   through the probit approximation (:class:`ProbitScaledPosterior`).
+* :mod:`~torchsym.models.noise`: label noise, a teacher who flips answers with probability
+  ``eps`` (``eps + (1 - 2 eps) Phi(f)``): :class:`FlipBernoulliLikelihood`, the classifier's
+  ``label_noise`` option (:data:`LabelNoise`, set or learned) and :func:`model_label_noise`,
+  which the criteria read.
 * :mod:`~torchsym.models.gpytorch`: :class:`GPyTorchPosterior`, any GPyTorch model in eval mode,
   read through lazy covariances.
 * :mod:`~torchsym.models.botorch`: :class:`BoTorchPosterior`, a BoTorch ``Model`` as it is.
@@ -52,6 +56,7 @@ from torchsym.models.link import (
     ProbitScaledPosterior,
 )
 from torchsym.models.newton import SiteFit, fit_sites
+from torchsym.models.noise import FlipBernoulliLikelihood, LabelNoise, model_label_noise
 from torchsym.models.persistence import load_state
 from torchsym.models.posterior import (
     PosteriorCovariance,
@@ -67,8 +72,10 @@ __all__ = [
     "MAX_INDUCING",
     "BoTorchPosterior",
     "FitMethod",
+    "FlipBernoulliLikelihood",
     "GPSymbolClassifier",
     "GPyTorchPosterior",
+    "LabelNoise",
     "LatentPosterior",
     "Link",
     "PosteriorCovariance",
@@ -85,6 +92,7 @@ __all__ = [
     "load_state",
     "model_batch_shape",
     "model_dim",
+    "model_label_noise",
     "model_link",
     "posterior_mvn",
     "safe_cholesky",

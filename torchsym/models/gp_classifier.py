@@ -43,6 +43,10 @@ Fitting: with fixed hyperparameters by Newton steps on one Gaussian site per lab
 inputs), with learned ones by Adam (:mod:`torchsym.models.variational`). Beyond
 ``max_inducing`` labels the inducing points are that many of the inputs by greedy variance
 (:mod:`torchsym.models.inducing`), and ``W = L^{-1} K_{Zx}`` above is no longer square.
+
+Label noise (``label_noise=eps`` or ``"learn"``, :mod:`torchsym.models.noise`): the labels
+follow ``eps + (1 - 2 eps) Phi(f)``, both fits use that likelihood's expected log, and the
+criteria read :attr:`GPSymbolClassifier.label_noise`; ``predict_proba`` stays ``P(symbol)``.
 """
 
 from __future__ import annotations
@@ -60,14 +64,28 @@ from torch import Tensor
 
 from torchsym.errors import InputDataError, NotFittedError
 from torchsym.models.base import check_features, check_labels
-from torchsym.models.inducing import greedy_variance
+from torchsym.models.inducing import greedy_inducing
 from torchsym.models.link import Link
 from torchsym.models.newton import SiteFit, fit_sites
+from torchsym.models.noise import (
+    LEARN,
+    FlipBernoulliLikelihood,
+    LabelNoise,
+    check_label_noise,
+    noise_for,
+)
 from torchsym.models.persistence import load_state
 from torchsym.models.posterior import joint_posterior
-from torchsym.models.variational import VariationalGP, adam, learned_objective, rbf
+from torchsym.models.variational import (
+    VariationalGP,
+    adam,
+    learned_objective,
+    rbf,
+    whitened_elbo,
+)
 
 logger = logging.getLogger(__name__)
+F64 = torch.float64
 
 __all__ = ["MAX_INDUCING", "FitMethod", "GPSymbolClassifier"]
 
@@ -116,6 +134,10 @@ class GPSymbolClassifier(torch.nn.Module):
         max_inducing: Labels up to which the inducing points are the training inputs; beyond,
             this many of them chosen by greedy variance
             (:func:`~torchsym.models.inducing.greedy_variance`).
+        label_noise: The teacher's flip rate ``eps`` (:mod:`torchsym.models.noise`): labels
+            follow ``eps + (1 - 2 eps) Phi(f)``; a number in ``[0, 0.5)`` (default 0: probit),
+            or ``"learn"`` to estimate one per batch member with the fit (by maximising the
+            ELBO over it).
 
     Example:
         >>> import torch
@@ -151,8 +173,10 @@ class GPSymbolClassifier(torch.nn.Module):
         fit_method: FitMethod = "auto",
         tolerance: float = 1e-7,
         max_inducing: int = MAX_INDUCING,
+        label_noise: LabelNoise = 0.0,
     ) -> None:
         super().__init__()
+        noise = check_label_noise(label_noise)
         if outputscale <= 0:
             raise InputDataError(f"outputscale must be positive, got {outputscale}")
         ls = None if lengthscale is None else torch.as_tensor(lengthscale, dtype=torch.float64)
@@ -185,12 +209,16 @@ class GPSymbolClassifier(torch.nn.Module):
             "fit_method": fit_method,
             "tolerance": float(tolerance),
             "max_inducing": int(max_inducing),
+            "label_noise": noise,
         }
         self.register_buffer("loc", None if loc is None else torch.as_tensor(loc))
         self.register_buffer("scale", None if scale is None else torch.as_tensor(scale))
         self.gp: VariationalGP | None = None
         self.likelihood = gpytorch.likelihoods.BernoulliLikelihood()
+        if noise:  # the flip likelihood, a BernoulliLikelihood too
+            self.likelihood = FlipBernoulliLikelihood(noise)
         self._exact = True  # inducing points = training inputs (at most max_inducing labels)
+        self._learns_noise = noise == LEARN
         self._sites: tuple[Tensor, Tensor | None] | None = None
         self.last_fit: SiteFit | None = None
         """The last Newton fit's record (sites, ELBO, steps); ``None`` after an Adam fit."""
@@ -241,21 +269,17 @@ class GPSymbolClassifier(torch.nn.Module):
     def _from_config(
         cls, c: dict[str, Any], loc: Tensor | None, scale: Tensor | None
     ) -> GPSymbolClassifier:
-        ls = c["lengthscale"]
-        return cls(
-            None if ls is None else torch.tensor(ls, dtype=torch.float64),
-            c["outputscale"],
-            c["learn_hyperparameters"],
-            loc,
-            scale,
-            c["iterations"],
-            c["lr"],
-            c["jitter"],
-            c.get("warm_iterations", 80),
-            fit_method=c.get("fit_method", "auto"),
-            tolerance=c.get("tolerance", 1e-7),
-            max_inducing=c.get("max_inducing", MAX_INDUCING),
-        )
+        # the config's keys are the arguments' names (an older file lacks the later ones)
+        kw = {k: v for k, v in c.items() if k != "lengthscale"}
+        ls = None if c["lengthscale"] is None else torch.tensor(c["lengthscale"], dtype=F64)
+        return cls(ls, loc=loc, scale=scale, **kw)
+
+    @property
+    def label_noise(self) -> float | Tensor:
+        """The flip rate ``eps``: the set number, or the learned ones (``batch``) after fit."""
+        if self._learns_noise and self.gp is None:
+            raise NotFittedError("GPSymbolClassifier: label_noise='learn' is learned by fit")
+        return getattr(self.likelihood, "label_noise", 0.0)
 
     @property
     def fit_method(self) -> Literal["newton", "adam"]:
@@ -291,6 +315,7 @@ class GPSymbolClassifier(torch.nn.Module):
         keep = self._extends(X)
         prev_sites = getattr(self, "_sites", None) if keep else None
         prev_q = self._variational_state() if keep and self._exact else None
+        prev_eps = self.label_noise if keep and self._learns_noise else None
         self._train_X = X.detach()
         self._train_y = y.detach().to(X.dtype)
         Z = self._standardize(self._train_X)
@@ -300,14 +325,17 @@ class GPSymbolClassifier(torch.nn.Module):
             raise InputDataError(
                 f"lengthscale has {ls.numel()} values, expected 1 or d = {Z.shape[-1]}"
             )
-        self._exact = Z.shape[-2] <= c["max_inducing"]
-        inducing = Z if self._exact else self._choose_inducing(Z, ls)
+        M = c["max_inducing"]
+        self._exact = Z.shape[-2] <= M
+        inducing = Z if self._exact else greedy_inducing(Z, ls, c["outputscale"], M, c["jitter"])
         self.gp = VariationalGP(
             inducing, ls, c["outputscale"], c["learn_hyperparameters"], c["jitter"]
         ).to(Z)
         self._cache = None
         self._sites = None
         self.last_fit = None
+        if self._learns_noise:  # from the previous fit's rates when extending it
+            self.likelihood.start(X.shape[:-2], X, prev_eps)  # type: ignore[operator]
         if self.fit_method == "newton":
             self._fit_newton(Z, keep, prev_sites)
         else:
@@ -346,17 +374,6 @@ class GPSymbolClassifier(torch.nn.Module):
         vd = self._gp().variational_strategy._variational_distribution
         return vd.variational_mean.detach().clone(), vd.chol_variational_covar.detach().clone()
 
-    def _choose_inducing(self, Z: Tensor, ls: Tensor) -> Tensor:
-        """``max_inducing`` of the standardised inputs by greedy variance, ``batch x M x d``."""
-        c = self.config
-        log_s2 = torch.tensor(math.log(c["outputscale"]), dtype=Z.dtype, device=Z.device)
-
-        def kern(A: Tensor, B: Tensor) -> Tensor:
-            return rbf(A / ls, B / ls, log_s2)
-
-        index, _ = greedy_variance(Z, kern, c["max_inducing"], c["jitter"])
-        return torch.gather(Z, -2, index.unsqueeze(-1).expand(*index.shape, Z.shape[-1]))
-
     def _projection(self, L: Tensor, Z: Tensor) -> tuple[Tensor, Tensor]:
         """``W = L^{-1} K_{ZX}`` (``batch x M x n``) and the prior variance left (``batch x n``).
 
@@ -392,14 +409,15 @@ class GPSymbolClassifier(torch.nn.Module):
                     m = y.new_zeros(W.shape[:-1])
                     m[..., :keep] = prev_sites[1]
             c = self.config
-            res = fit_sites(W, d, y, self._quadrature(y), lam=lam, m=m, tol=c["tolerance"])
+            res = fit_sites(
+                W, d, y, self._quadrature(y), lam=lam, m=m, tol=c["tolerance"],
+                label_noise=self.label_noise, learn_noise=self._learns_noise,
+            )  # fmt: skip
+            if res.label_noise is not None:
+                self.likelihood.set_learned(res.label_noise)  # type: ignore[operator]
             if not res.converged:
-                logger.warning(
-                    "GPSymbolClassifier.fit: Newton steps stopped at %d without meeting "
-                    "tolerance %g",
-                    res.iterations,
-                    c["tolerance"],
-                )
+                msg = "GPSymbolClassifier.fit: Newton stopped at %d steps short of tolerance %g"
+                logger.warning(msg, res.iterations, c["tolerance"])
             vd = gp.variational_strategy._variational_distribution
             vd.variational_mean.copy_(res.m)
             vd.chol_variational_covar.copy_(res.chol)
@@ -437,11 +455,9 @@ class GPSymbolClassifier(torch.nn.Module):
     def elbo_fixed(self, L: Tensor, y: Tensor) -> Tensor:
         """The ELBO per data point, as GPyTorch's ``VariationalELBO`` computes it (exact log Phi).
 
-        With whitening and ``W = L^{-1} K_{ZX}``, ``q(f) = N(W^T m, W^T S W + D)`` at the
-        training inputs (``W = L^T`` and ``D`` the jitter when the inducing points are the
-        training inputs); the expected log-likelihood uses GPyTorch's Gauss–Hermite
-        quadrature of ``log Phi((2y - 1) f)`` and the KL term is that of ``N(m, S)`` from
-        ``N(0, I)``.
+        :func:`~torchsym.models.variational.whitened_elbo` at the current ``q(u)``
+        (``W = L^T`` and ``D`` the jitter when the inducing points are the training inputs),
+        with the flip likelihood's log under label noise.
 
         Args:
             L: Cholesky factor of ``K_ZZ + jitter I``, ``batch x M x M``.
@@ -456,24 +472,11 @@ class GPSymbolClassifier(torch.nn.Module):
     def _elbo(self, W: Tensor, d: Tensor, y: Tensor) -> Tensor:
         """The ELBO (summed over labels) at the current ``q(u)``, differentiable in it."""
         vd = self._gp().variational_strategy._variational_distribution
-        m = vd.variational_mean
-        C = torch.tril(vd.chol_variational_covar)
-        M = m.shape[-1]
-        Wt = W.transpose(-1, -2)  # L itself when the inducing points are the training inputs
-        mean = (Wt @ m.unsqueeze(-1)).squeeze(-1)
-        WtC = Wt @ C
-        var = (WtC * WtC).sum(-1) + d
-        sign = 2.0 * y - 1.0
-        # as BernoulliLikelihood.expected_log_prob: Gauss-Hermite quadrature (GPyTorch's own
-        # nodes and weights) of log Phi((2y - 1) f), with torch's log_ndtr in place of
-        # GPyTorch's log_normal_cdf (the same function, several times faster under autograd)
-        nodes, weights = self._quadrature(mean)
-        shape = (-1,) + (1,) * mean.dim()
-        fs = torch.sqrt(2.0 * var) * nodes.reshape(shape) + mean
-        ell = (weights.reshape(shape) * torch.special.log_ndtr(fs * sign)).sum(0)
-        diag = torch.diagonal(C, dim1=-2, dim2=-1)
-        kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - M - 2 * diag.abs().log().sum(-1))
-        return ell.sum(-1) - kl
+        noise = self.likelihood.noise() if self.config["label_noise"] else 0.0  # type: ignore[attr-defined]
+        return whitened_elbo(
+            vd.variational_mean, vd.chol_variational_covar, W, d, y,
+            self._quadrature(W), noise_for(noise, y),
+        )  # fmt: skip
 
     def kernel(self, A: Tensor, B: Tensor) -> Tensor:
         """The kernel ``s2 exp(-|a - b|^2_ls / 2)`` on standardised inputs.
@@ -644,6 +647,7 @@ class GPSymbolClassifier(torch.nn.Module):
             "train_X": self.train_X,
             "train_y": self.train_y,
             "gp": gp.state_dict(),
+            **({"label_noise": self.label_noise} if self._learns_noise else {}),
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -686,6 +690,8 @@ class GPSymbolClassifier(torch.nn.Module):
             c["jitter"],
         ).to(Z)
         clf.gp.load_state_dict(d["gp"])
+        if clf._learns_noise:  # the learned rates, batch
+            clf.likelihood.set_learned(d["label_noise"])  # type: ignore[operator]
         clf.gp.eval()
         clf.likelihood.eval()
         clf._cache = None

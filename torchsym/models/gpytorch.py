@@ -29,6 +29,7 @@ from torch import Tensor
 
 from torchsym.errors import InputDataError
 from torchsym.models.link import Link, likelihood_link, resolve_link
+from torchsym.models.noise import model_label_noise
 from torchsym.models.posterior import posterior_mvn
 
 __all__ = ["GPyTorchPosterior", "lazy_cross_block"]
@@ -107,6 +108,11 @@ class GPyTorchPosterior(torch.nn.Module):
         self.link: Link | None = (
             resolve_link(found, link, type(model).__name__) if link is not None else found
         )
+
+    @property
+    def label_noise(self) -> float | Tensor:
+        """The wrapped model's flip rate (its ``label_noise``, else its likelihood's), else 0."""
+        return model_label_noise(self.model)
 
     @property
     def dim(self) -> int | None:

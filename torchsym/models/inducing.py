@@ -10,12 +10,15 @@ the trace of ``K - Q`` (``Q`` the Nystrom approximation) is their sum.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import torch
 from torch import Tensor
 
-__all__ = ["greedy_variance"]
+from torchsym.models.variational import rbf
+
+__all__ = ["greedy_inducing", "greedy_variance"]
 
 
 def greedy_variance(
@@ -57,3 +60,27 @@ def greedy_variance(
         residual = (residual - row * row).clamp(min=0.0)
         residual.scatter_(-1, pick[..., None], 0.0)
     return index, residual
+
+
+def greedy_inducing(
+    Z: Tensor, lengthscale: Tensor, outputscale: float, M: int, jitter: float
+) -> Tensor:
+    """``M`` of the inputs by :func:`greedy_variance` under the RBF kernel, ``batch x M x d``.
+
+    Args:
+        Z: Standardised inputs, ``batch x n x d``.
+        lengthscale: The kernel's lengthscale, a number or one per dimension (``d``).
+        outputscale: Its prior variance.
+        M: How many to keep.
+        jitter: Added to the prior variances.
+
+    Returns:
+        The chosen inputs, in the order chosen.
+    """
+    log_s2 = torch.tensor(math.log(outputscale), dtype=Z.dtype, device=Z.device)
+
+    def kern(A: Tensor, B: Tensor) -> Tensor:
+        return rbf(A / lengthscale, B / lengthscale, log_s2)
+
+    index, _ = greedy_variance(Z, kern, M, jitter)
+    return torch.gather(Z, -2, index.unsqueeze(-1).expand(*index.shape, Z.shape[-1]))

@@ -40,6 +40,7 @@ from torch import Tensor
 
 from torchsym.errors import InputDataError, UnknownLinkError
 from torchsym.models.base import LatentPosterior, cross_covariance_fn, model_batch_shape, model_dim
+from torchsym.models.noise import model_label_noise
 
 __all__ = [
     "LINKS",
@@ -150,6 +151,11 @@ class ProbitScaledPosterior(torch.nn.Module):
             raise InputDataError(f"scale must be > 0, got {scale}")
         self.base = base
         self.scale = float(scale)
+
+    @property
+    def label_noise(self) -> float | Tensor:
+        """The flip rate of the labels: the base model's, else 0."""
+        return model_label_noise(self.base)
 
     @property
     def dim(self) -> int | None:

@@ -38,6 +38,29 @@ large prior variance of the symbols' kernels couples the mean to the variances.)
 The expectations use the same Gauss-Hermite quadrature as
 :meth:`~torchsym.models.GPSymbolClassifier.elbo_fixed` (GPyTorch's nodes), so the optimum is the
 one Adam reaches on that function.
+
+Label noise (:mod:`torchsym.models.noise`). With the flip likelihood
+``eps + (1 - 2 eps) Phi(f)`` the expectations are those of its log
+(:func:`expected_log_likelihood`, the same quadrature and exact derivatives). That likelihood
+is not log-concave: where a label sits far on the wrong side of the latent, ``h > 0`` and the
+site precision ``-2 h`` is negative (the answer *widens* the posterior, the mark of a robust
+likelihood). The covariance step then targets ``-2 h`` unclamped, and a trial whose
+``I + W diag(lambda) W^T`` is not positive definite counts as a loss, so the line search
+halves it (the definite ones are a convex set holding the current point). With
+``learn_noise`` a third block step per iteration sets each member's ``eps`` to the maximiser of
+the expected log-likelihood at the current marginals (the KL does not depend on it): a concave
+problem in one variable on ``[0, MAX_LEARNED_NOISE]``, solved by bisection on its derivative.
+With label noise the sites' fixed point (and a learned ``eps`` with them) converges linearly
+and often oscillates, by a factor up to 0.98 per step on the symbols' early fits; a fourth
+step accelerates it: a secant step along the iteration's step ``s``, from ``x`` to
+``x + rho / (1 - rho) s`` with ``rho`` the ratio of two successive steps, kept per member
+where it gains more than round-off (e.g. 28 steps instead of more than 500 on such a fit). A
+non-concave ELBO can have a ridge that is flat to round-off, along which the latent (and a
+learned ``eps``) drifts, so with label noise a member whose iteration gained nothing
+measurable (and moved less than ``sqrt(tol)``) is done too. Every step keeps the ELBO from
+decreasing; the ELBO is no longer concave, so the fit finds a local maximum (the one Adam
+finds from the same start, on the tests' problems). ``eps = 0`` runs the probit code exactly
+as before.
 """
 
 from __future__ import annotations
@@ -51,12 +74,16 @@ from typing import TypeVar
 import torch
 from torch import Tensor
 
-__all__ = ["SiteFit", "expected_log_phi", "fit_sites"]
+from torchsym.models.noise import MAX_LEARNED_NOISE, flip_log_likelihood, is_noiseless
+
+__all__ = ["SiteFit", "expected_log_likelihood", "expected_log_phi", "fit_sites"]
 
 T = TypeVar("T")
 
 _SQRT_2PI_LOG = 0.5 * math.log(2.0 * math.pi)
 _SQRT_HALF = math.sqrt(0.5)
+_BISECTIONS = 50
+"""Bisection steps of the learned flip rate per Newton step (``0.45 / 2^50``: round-off)."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -70,6 +97,7 @@ class SiteFit:
         elbo: The ELBO (a sum over the labels, not divided by ``n``), ``batch``.
         iterations: Steps taken.
         converged: Whether every member met the tolerance within the step budget.
+        label_noise: The learned flip rates, ``batch`` (``None`` unless ``learn_noise``).
     """
 
     lam: Tensor
@@ -78,6 +106,7 @@ class SiteFit:
     elbo: Tensor
     iterations: int
     converged: bool
+    label_noise: Tensor | None = None
 
 
 def expected_log_phi(
@@ -85,12 +114,14 @@ def expected_log_phi(
 ) -> tuple[Tensor, Tensor, Tensor]:
     """``E[log Phi(sign f)]`` for ``f ~ N(mean, var)`` and its derivatives, by quadrature.
 
+    :func:`expected_log_likelihood` without label noise.
+
     Args:
-        mean: Latent means, ``batch x n``.
-        var: Latent variances, ``batch x n``.
-        sign: ``2 y - 1`` in {-1, 1}, ``batch x n``.
-        nodes: Gauss-Hermite nodes, ``Q``.
-        weights: Their weights divided by ``sqrt(pi)`` (summing to 1), ``Q``.
+        mean: ``batch x n`` (as for :func:`expected_log_likelihood`).
+        var: ``batch x n``.
+        sign: ``batch x n``, in {-1, 1}.
+        nodes: ``Q``.
+        weights: ``Q``, summing to 1.
 
     Returns:
         ``(e, de/dmean, de/dvar)``, each ``batch x n``: the quadrature and its exact
@@ -99,18 +130,78 @@ def expected_log_phi(
         the quadrature of that form differs from the quadrature's derivative by up to 1%
         at large variances, enough to stall a fit that mixed the two.)
     """
+    return expected_log_likelihood(mean, var, sign, nodes, weights)
+
+
+def expected_log_likelihood(
+    mean: Tensor,
+    var: Tensor,
+    sign: Tensor,
+    nodes: Tensor,
+    weights: Tensor,
+    label_noise: float | Tensor = 0.0,
+) -> tuple[Tensor, Tensor, Tensor]:
+    """``E[log p(y | f)]`` of the flip likelihood, ``f ~ N(mean, var)``, and its derivatives.
+
+    ``p(y | f) = eps + (1 - 2 eps) Phi(sign f)`` (:mod:`torchsym.models.noise`); for
+    ``eps = 0`` it is :func:`expected_log_phi` (the probit computation, the same numbers).
+
+    Args:
+        mean: Latent means, ``batch x n``.
+        var: Latent variances, ``batch x n``.
+        sign: ``2 y - 1`` in {-1, 1}, ``batch x n``.
+        nodes: Gauss-Hermite nodes, ``Q``.
+        weights: Their weights divided by ``sqrt(pi)`` (summing to 1), ``Q``.
+        label_noise: The flip rate ``eps`` in ``[0, 0.5)``, a float or a tensor broadcastable
+            to ``batch x n`` (e.g. ``batch x 1``).
+
+    Returns:
+        ``(e, de/dmean, de/dvar)``, each ``batch x n``: the quadrature and its exact
+        derivatives (``de/dvar`` may be positive when ``eps > 0``: the likelihood is not
+        log-concave).
+    """
     shape = (-1,) + (1,) * mean.dim()
     x = nodes.to(mean).reshape(shape)
     w = weights.to(mean).reshape(shape)
     sd = torch.sqrt(2.0 * var)
     t = (sd * x + mean) * sign  # Q x batch x n
-    log_cdf = _log_ndtr(t)
-    # inverse Mills ratio r(t) = phi(t) / Phi(t) = d/dt log Phi(t)
-    wr = w * torch.exp(-0.5 * t * t - _SQRT_2PI_LOG - log_cdf)
-    e = (w * log_cdf).sum(0)
+    log_lik = _log_ndtr(t)
+    # d/dt log p = (1 - 2 eps) phi(t) / p(t): the inverse Mills ratio phi / Phi at eps = 0
+    exponent = -0.5 * t * t - _SQRT_2PI_LOG
+    if not is_noiseless(label_noise):
+        eps = torch.as_tensor(label_noise, dtype=mean.dtype, device=mean.device)
+        log_lik = flip_log_likelihood(log_lik, eps)
+        exponent = exponent + torch.log1p(-2.0 * eps)
+    wr = w * torch.exp(exponent - log_lik)
+    e = (w * log_lik).sum(0)
     g = sign * wr.sum(0)
     h = sign * (wr * x).sum(0) / sd
     return e, g, h
+
+
+def _best_noise(
+    mean: Tensor, var: Tensor, sign: Tensor, quadrature: tuple[Tensor, Tensor]
+) -> Tensor:
+    """Per member the flip rate maximising the expected log-likelihood, ``B``.
+
+    At the marginals ``mean``, ``var`` (``B x n``), over ``[0, MAX_LEARNED_NOISE]``:
+    ``sum_i E[log(eps + (1 - 2 eps) P_i)]`` with ``P_i = Phi(t_i)`` at the nodes is concave in
+    ``eps``; its derivative ``sum_i E[(1 - 2 P_i) / (eps + (1 - 2 eps) P_i)]`` decreases, and
+    its sign at the midpoint halves the interval.
+    """
+    nodes, weights = quadrature
+    shape = (-1,) + (1,) * mean.dim()
+    x, w = nodes.to(mean).reshape(shape), weights.to(mean).reshape(shape)
+    P = torch.special.ndtr((torch.sqrt(2.0 * var) * x + mean) * sign)  # Q x B x n
+    lo = mean.new_zeros(mean.shape[0])
+    hi = torch.full_like(lo, MAX_LEARNED_NOISE)
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        e = mid[:, None]
+        slope = (w * (1.0 - 2.0 * P) / (e + (1.0 - 2.0 * e) * P)).sum((0, 2))
+        rising = slope > 0
+        lo, hi = torch.where(rising, mid, lo), torch.where(rising, hi, mid)
+    return 0.5 * (lo + hi)
 
 
 def _log_ndtr(t: Tensor) -> Tensor:
@@ -129,13 +220,18 @@ def _log_ndtr(t: Tensor) -> Tensor:
 
 
 class _Covariance:
-    """``S = (I + W diag(lam) W^T)^{-1}`` and what the ELBO needs of it, for given sites."""
+    """``S = (I + W diag(lam) W^T)^{-1}`` and what the ELBO needs of it, for given sites.
+
+    ``ok`` marks the members whose ``I + W diag(lam) W^T`` is positive definite (always, for
+    non-negative sites); the others' values are meaningless and their ELBO counts as ``-inf``.
+    """
 
     def __init__(self, W: Tensor, d: Tensor, lam: Tensor) -> None:
         M = W.shape[-2]
         eye = torch.eye(M, dtype=W.dtype, device=W.device)
         P = eye + (W * lam.unsqueeze(-2)) @ W.transpose(-1, -2)
-        R = torch.linalg.cholesky(P)  # P = R R^T, S = R^-T R^-1
+        R, info = torch.linalg.cholesky_ex(P)  # P = R R^T, S = R^-T R^-1
+        self.ok = info == 0
         Ri = torch.linalg.solve_triangular(R, eye.expand_as(R), upper=False)
         self.S = Ri.transpose(-1, -2) @ Ri
         self.var = d + ((self.S @ W) * W).sum(-2)
@@ -144,11 +240,20 @@ class _Covariance:
         self.kl = 0.5 * ((Ri * Ri).sum((-1, -2)) - M + log_det_p)
         self.lam = lam
 
+    def merge(self, mask: Tensor, other: _Covariance) -> _Covariance:
+        """``other``'s members where ``mask`` (``batch``), this one's elsewhere."""
+        new = object.__new__(_Covariance)
+        m1, m2 = mask[:, None], mask[:, None, None]
+        new.S, new.var = torch.where(m2, other.S, self.S), torch.where(m1, other.var, self.var)
+        new.kl, new.ok = torch.where(mask, other.kl, self.kl), torch.where(mask, other.ok, self.ok)
+        new.lam = torch.where(m1, other.lam, self.lam)
+        return new
+
     def take(self, keep: Tensor) -> _Covariance:
         """The members ``keep`` (an index into the batch)."""
         new = object.__new__(_Covariance)
         new.S, new.var, new.kl = self.S[keep], self.var[keep], self.kl[keep]
-        new.lam = self.lam[keep]
+        new.lam, new.ok = self.lam[keep], self.ok[keep]
         return new
 
 
@@ -216,8 +321,10 @@ def fit_sites(
     lam: Tensor | None = None,
     m: Tensor | None = None,
     tol: float = 1e-7,
-    max_iterations: int = 100,
+    max_iterations: int | None = None,
     max_halvings: int = 30,
+    label_noise: float | Tensor = 0.0,
+    learn_noise: bool = False,
 ) -> SiteFit:
     """Maximise the fixed-kernel ELBO by covariance and Newton mean steps.
 
@@ -230,10 +337,16 @@ def fit_sites(
         lam: Starting site precisions, ``batch x n`` (default zeros: the prior).
         m: Starting whitened mean, ``batch x M`` (default zeros).
         tol: Stop when no member's step moved ``lambda`` by more than ``tol`` or ``m`` by more
-            than ``tol * (1 + max |m|)``; at least ``1e4`` times the dtype's machine epsilon
-            (``1.2e-3`` in float32).
-        max_iterations: Step budget.
+            than ``tol * (1 + max |m|)`` (nor a learned ``eps`` by more than ``tol``); at least
+            ``1e4`` times the dtype's machine epsilon (``1.2e-3`` in float32).
+        max_iterations: Step budget (default 100; 500 with label noise, whose covariance
+            fixed point and learned rates converge linearly, slowly where a label's
+            explanation changes from the latent to the noise).
         max_halvings: Line-search halvings per block step.
+        label_noise: The flip rate ``eps`` of the labels (:mod:`torchsym.models.noise`), a
+            float or one per member (``batch``); with ``learn_noise`` where it starts.
+        learn_noise: Also maximise the ELBO over each member's ``eps`` in
+            ``[0, MAX_LEARNED_NOISE]`` (a third block step).
 
     Returns:
         A :class:`SiteFit`; ``converged`` is ``False`` if the budget ran out first.
@@ -241,6 +354,8 @@ def fit_sites(
     Raises:
         ValueError: For ``max_iterations < 1`` or ``max_halvings < 1``.
     """
+    if max_iterations is None:
+        max_iterations = 100 if is_noiseless(label_noise) and not learn_noise else 500
     for name, value in (("max_iterations", max_iterations), ("max_halvings", max_halvings)):
         if value < 1:
             raise ValueError(f"fit_sites: {name} must be at least 1, got {value}")
@@ -256,23 +371,38 @@ def fit_sites(
     eps = torch.finfo(W.dtype).eps
     tol = max(tol, 1e4 * eps)
     active = torch.arange(B, device=W.device)
+    # the flip rate: a float, or one per member (B) while it is learned or given per member
+    noisy = learn_noise or not is_noiseless(label_noise)
+    rate: float | Tensor = label_noise
+    if learn_noise or isinstance(label_noise, Tensor):
+        rate = torch.as_tensor(label_noise, dtype=W.dtype, device=W.device)
+        rate = rate.expand(batch).reshape(B).clone()
 
-    def value(m: Tensor, cov: _Covariance) -> tuple[Tensor, Tensor, Tensor]:
-        """ELBO, ``dE/dmu`` and ``dE/ds2`` at ``(m, S)`` for the active members."""
+    def value(
+        m: Tensor, cov: _Covariance, at: Tensor | None = None
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """ELBO, ``dE/dmu`` and ``dE/ds2`` at ``(m, S)`` and the rates for the active members."""
+        r = rate if at is None else at
+        noise = r[:, None] if isinstance(r, Tensor) else r
         mean = (m.unsqueeze(-2) @ W).squeeze(-2)
-        e, g, h = expected_log_phi(mean, cov.var, sign, *quadrature)
-        return e.sum(-1) - cov.kl - 0.5 * (m * m).sum(-1), g, h
+        e, g, h = expected_log_likelihood(mean, cov.var, sign, *quadrature, noise)
+        elbo = e.sum(-1) - cov.kl - 0.5 * (m * m).sum(-1)
+        return torch.where(cov.ok, elbo, -math.inf), g, h
 
     cov = _Covariance(W, d, lam)
     elbo, g, h = value(m, cov)
     out_lam, out_m, out_elbo, out_S = lam.clone(), m.clone(), elbo.clone(), cov.S.clone()
+    out_rate = rate.clone() if learn_noise else None  # type: ignore[union-attr]
+    last = W.new_zeros(B, n + M + int(learn_noise))  # the previous iteration's step (noisy)
     steps = 0
     while steps < max_iterations and active.numel():
         steps += 1
-        lam_start, m_start = lam, m
-        floor = elbo - 100 * eps * (1.0 + elbo.abs())  # a step may lose round-off, no more
-        # 1. covariance: lambda towards -2 h
-        towards = (-2.0 * h).clamp(min=0.0) - lam
+        lam_start, m_start, rate_start = lam, m, rate
+        round_off = 100 * eps * (1.0 + elbo.abs())
+        floor = elbo - round_off  # a step may lose round-off, no more
+        elbo_start = elbo
+        # 1. covariance: lambda towards -2 h (negative where the likelihood is not log-concave)
+        towards = (-2.0 * h if noisy else (-2.0 * h).clamp(min=0.0)) - lam
         trial = functools.partial(
             _covariance_trial, m=m, value=value, W=W, d=d, lam=lam, direction=towards
         )
@@ -283,20 +413,65 @@ def fit_sites(
         delta = (cov.S @ ((W @ g.unsqueeze(-1)).squeeze(-1) - m).unsqueeze(-1)).squeeze(-1)
         trial = functools.partial(_mean_trial, m=m, delta=delta, cov=cov, value=value)
         m, (elbo, g, h) = _backtrack(trial, floor, max_halvings)
-        moved_lam = (lam - lam_start).abs().amax(-1)
-        moved_m = (m - m_start).abs().amax(-1) / (1.0 + m.abs().amax(-1))
-        done = torch.maximum(moved_lam, moved_m) <= tol
+        moved = torch.maximum(
+            (lam - lam_start).abs().amax(-1),
+            (m - m_start).abs().amax(-1) / (1.0 + m.abs().amax(-1)),
+        )
+        if learn_noise:
+            # 3. the flip rates: the maximiser at the current marginals (the KL is unchanged)
+            mean = (m.unsqueeze(-2) @ W).squeeze(-2)
+            rate = _best_noise(mean, cov.var, sign, quadrature)
+            elbo, g, h = value(m, cov)
+            moved = torch.maximum(moved, (rate - rate_start).abs())  # type: ignore[operator]
+        if noisy:
+            # 4. the blocks converge linearly (the sites' fixed point, the rates), often
+            # oscillating: a secant step along the iteration's step (the ratio rho of two
+            # successive steps, from x to x + rho / (1 - rho) step), kept where it gains
+            parts = [lam - lam_start, m - m_start]
+            if learn_noise:
+                parts.append((rate - rate_start)[:, None])  # type: ignore[operator]
+            step = torch.cat(parts, -1)
+            ratio = (step * last).sum(-1) / (last * last).sum(-1).clamp(
+                min=torch.finfo(W.dtype).tiny
+            )
+            factor = (ratio.clamp(-0.99, 0.99) / (1.0 - ratio.clamp(-0.99, 0.99)))[:, None]
+            last = step
+            lam_t, m_t, rate_t = lam + factor * parts[0], m + factor * parts[1], rate
+            if learn_noise:
+                rate_t = (rate + factor[:, 0] * parts[2][:, 0]).clamp(0.0, MAX_LEARNED_NOISE)
+            cov_t = _Covariance(W, d, lam_t)
+            elbo_t, g_t, h_t = value(m_t, cov_t, rate_t)  # type: ignore[arg-type]
+            gain = elbo_t > elbo + round_off  # a measurable gain, not round-off
+            if bool(gain.any()):
+                on = gain[:, None]
+                lam, m = torch.where(on, lam_t, lam), torch.where(on, m_t, m)
+                if learn_noise:
+                    rate = torch.where(gain, rate_t, rate)  # type: ignore[arg-type]
+                elbo = torch.where(gain, elbo_t, elbo)
+                g, h = torch.where(on, g_t, g), torch.where(on, h_t, h)
+                cov = cov.merge(gain, cov_t)
+        done = moved <= tol
+        if noisy:
+            # the latent (with a learned rate) can drift along a ridge of the ELBO that is
+            # flat to round-off: a member whose iteration gained nothing measurable is done too
+            done |= (elbo <= elbo_start + round_off) & (moved <= math.sqrt(tol))
         if bool(done.any()):
             # the converged members' results, written once as they leave the batch
             left = torch.nonzero(done).squeeze(-1)
             out_lam[active[left]], out_m[active[left]] = lam[left], m[left]
             out_elbo[active[left]], out_S[active[left]] = elbo[left], cov.S[left]
+            if out_rate is not None:
+                out_rate[active[left]] = rate[left]  # type: ignore[index]
             keep = torch.nonzero(~done).squeeze(-1)
             active = active[keep]
             W, d, sign, lam, m, elbo = W[keep], d[keep], sign[keep], lam[keep], m[keep], elbo[keep]
-            g, h, cov = g[keep], h[keep], cov.take(keep)
+            g, h, cov, last = g[keep], h[keep], cov.take(keep), last[keep]
+            if isinstance(rate, Tensor):
+                rate = rate[keep]
     # the members still stepping when the budget ran out
     out_lam[active], out_m[active], out_elbo[active], out_S[active] = lam, m, elbo, cov.S
+    if out_rate is not None:
+        out_rate[active] = rate
     chol = torch.linalg.cholesky(0.5 * (out_S + out_S.transpose(-1, -2)))
     return SiteFit(
         lam=out_lam.reshape((*batch, n)),
@@ -305,4 +480,5 @@ def fit_sites(
         elbo=out_elbo.reshape(batch),
         iterations=steps,
         converged=not active.numel(),
+        label_noise=None if out_rate is None else out_rate.reshape(batch),
     )

@@ -6,7 +6,7 @@ scaled ARD RBF kernel whose hyperparameters are fixed or learned under Gamma pri
 classifier fits its variational parameters (:mod:`torchsym.models.newton` or Adam) and reads
 them. :func:`rbf` is the kernel as one matrix product, the classifier's fast path; :func:`adam`
 runs Adam on an objective, :func:`learned_objective` is the ELBO with the hyperparameters'
-log priors.
+log priors; :func:`whitened_elbo` is the fixed-kernel ELBO Adam ascends when they are fixed.
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ from gpytorch.distributions import MultivariateNormal
 from torch import Tensor
 
 from torchsym.models.link import Link
+from torchsym.models.noise import flip_log_likelihood
 
-__all__ = ["VariationalGP", "adam", "learned_objective", "rbf"]
+__all__ = ["VariationalGP", "adam", "learned_objective", "rbf", "whitened_elbo"]
 
 
 def rbf(A: Tensor, B: Tensor, log_s2: Tensor) -> Tensor:
@@ -96,6 +97,54 @@ class VariationalGP(gpytorch.models.ApproximateGP):
         return MultivariateNormal(self.mean_module(x), self.covar_module(x))
 
 
+def whitened_elbo(
+    m: Tensor,
+    chol: Tensor,
+    W: Tensor,
+    d: Tensor,
+    y: Tensor,
+    quadrature: tuple[Tensor, Tensor],
+    label_noise: float | Tensor = 0.0,
+) -> Tensor:
+    """The fixed-kernel ELBO of ``q(u) = N(m, C C^T)`` (whitened), summed over the labels.
+
+    ``q(f) = N(W^T m, W^T S W + D)`` at the training inputs; the expected log-likelihood as
+    ``BernoulliLikelihood.expected_log_prob`` computes it, Gauss-Hermite quadrature (GPyTorch's
+    own nodes and weights) of ``log Phi((2y - 1) f)``, with torch's ``log_ndtr`` in place of
+    GPyTorch's ``log_normal_cdf`` (the same function, several times faster under autograd); with
+    label noise the flip likelihood's log (:func:`~torchsym.models.noise.flip_log_likelihood`,
+    differentiable in a tensor ``eps``). The KL term is that of ``N(m, S)`` from ``N(0, I)``.
+
+    Args:
+        m: Whitened variational mean, ``batch x M``.
+        chol: Its Cholesky factor (the lower triangle is used), ``batch x M x M``.
+        W: ``L^{-1} K_{Zx}``, ``batch x M x n``.
+        d: Prior variance the inducing points leave at the inputs, ``batch x n`` (or
+            broadcastable).
+        y: Labels in {0, 1}, ``batch x n``.
+        quadrature: Gauss-Hermite ``(nodes, weights / sqrt(pi))``, each ``Q``.
+        label_noise: The flip rate, a float or broadcastable to ``batch x n``.
+
+    Returns:
+        The ELBO, ``batch``, differentiable in ``m``, ``chol`` and a tensor ``label_noise``.
+    """
+    C = torch.tril(chol)
+    M = m.shape[-1]
+    Wt = W.transpose(-1, -2)  # L itself when the inducing points are the training inputs
+    mean = (Wt @ m.unsqueeze(-1)).squeeze(-1)
+    WtC = Wt @ C
+    var = (WtC * WtC).sum(-1) + d
+    sign = 2.0 * y - 1.0
+    nodes, weights = quadrature
+    shape = (-1,) + (1,) * mean.dim()
+    fs = torch.sqrt(2.0 * var) * nodes.reshape(shape) + mean
+    log_lik = flip_log_likelihood(torch.special.log_ndtr(fs * sign), label_noise)
+    ell = (weights.reshape(shape) * log_lik).sum(0)
+    diag = torch.diagonal(C, dim1=-2, dim2=-1)
+    kl = 0.5 * ((C * C).sum((-1, -2)) + (m * m).sum(-1) - M - 2 * diag.abs().log().sum(-1))
+    return ell.sum(-1) - kl
+
+
 def learned_objective(
     gp: VariationalGP, likelihood: gpytorch.likelihoods.Likelihood, X: Tensor, y: Tensor
 ) -> Callable[[], Tensor]:
@@ -135,20 +184,20 @@ def adam(
     iterations: int,
     lr: float,
 ) -> None:
-    """Maximise ``objective`` over the model's trainable parameters by Adam steps.
+    """Maximise ``objective`` over the trainable parameters of the model and likelihood by Adam.
 
     The model and likelihood are in train mode during the steps and in eval mode after.
 
     Args:
         gp: The model (its parameters with ``requires_grad`` are optimised).
-        likelihood: Its likelihood.
+        likelihood: Its likelihood (its trainable parameters too: a learned flip rate).
         objective: A function of no arguments giving a scalar to maximise.
         iterations: Adam steps.
         lr: Learning rate.
     """
     gp.train()
     likelihood.train()
-    params = [p for p in gp.parameters() if p.requires_grad]
+    params = [p for p in (*gp.parameters(), *likelihood.parameters()) if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr)
     for _ in range(iterations):
         opt.zero_grad(set_to_none=True)

@@ -269,3 +269,117 @@ def test_global_score_same_with_and_without_the_reference_side_shortcut():
     torch.testing.assert_close(fast, plain, atol=1e-12, rtol=0)
     want = clf.cross_covariance(cand, ref)
     torch.testing.assert_close(clf.cross_covariance_with(ref)(cand), want)
+
+
+# --------------------------------------------------------------------------- label noise
+def flipped_mi_by_quadrature(mc, vc, mr, vr, c, eps, nodes=120):
+    """I of two labels each flipped with probability eps, by 2-D Gauss-Hermite quadrature.
+
+    ``P(y_c = a, y_r = b) = E[pi_a(f_c) pi_b(f_r)]`` with ``pi_1(f) = eps + (1 - 2 eps) Phi(f)``
+    over the bivariate latent ``(f_c, f_r) = mean + L z``, ``z`` on a product rule; no bivariate
+    normal CDF and no flip-channel algebra.
+    """
+    z, w = np.polynomial.hermite_e.hermegauss(nodes)
+    w = w / w.sum()
+    L = np.linalg.cholesky(np.array([[vc, c], [c, vr]]) + 1e-300 * np.eye(2))
+    zc, zr = np.meshgrid(z, z, indexing="ij")
+    ww = np.outer(w, w)
+    fc = mc + L[0, 0] * zc
+    fr = mr + L[1, 0] * zc + L[1, 1] * zr
+    pc = eps + (1 - 2 * eps) * stats.norm.cdf(fc)
+    pr = eps + (1 - 2 * eps) * stats.norm.cdf(fr)
+    table = np.array(
+        [[(ww * a * b).sum() for b in (pr, 1 - pr)] for a in (pc, 1 - pc)]
+    )  # rows y_c = 1, 0; columns y_r = 1, 0
+    prod = np.outer(table.sum(1), table.sum(0))
+    return float((table * np.log(table / prod)).sum())
+
+
+@pytest.mark.parametrize("eps", [0.05, 0.2])
+def test_the_flip_likelihoods_gain_equals_quadrature(eps):
+    """The closed form of two flipped labels (flipped margins, (1 - 2 eps)^2 delta) against a
+    2-D Gauss-Hermite quadrature of the mutual information over the bivariate latent."""
+    rng = np.random.default_rng(5)
+    rows = []
+    for _ in range(40):
+        vc, vr = rng.uniform(0.01, 3.0, 2)
+        lat_rho = rng.uniform(-0.98, 0.98)
+        rows.append((rng.normal(0, 1.5), vc, rng.normal(0, 1.5), vr, lat_rho * np.sqrt(vc * vr)))
+    rows += [(0.2, 2.0, -0.1, 2.0, 1.99), (0.0, 1.0, 0.0, 1.0, 0.01)]  # |rho| near 1 and near 0
+    mc, vc, mr, vr, c = (torch.tensor(v, dtype=F64) for v in zip(*rows, strict=True))
+    got = probit_mutual_information(mc, vc, mr, vr, c, label_noise=eps)
+    ref = torch.tensor([flipped_mi_by_quadrature(*r, eps) for r in rows], dtype=F64)
+    assert_close(got, ref, atol=1e-10, rtol=1e-7)
+    # the channels lose information (data processing), all of it at eps -> 1/2
+    clean = probit_mutual_information(mc, vc, mr, vr, c)
+    assert (got <= clean + 1e-15).all() and (got < clean).any()
+    near_half = probit_mutual_information(mc, vc, mr, vr, c, label_noise=0.4999)
+    assert_close(near_half, torch.zeros_like(got), atol=1e-7, rtol=0)
+    assert torch.equal(probit_mutual_information(mc, vc, mr, vr, c, label_noise=0.0), clean)
+
+
+class _NoisyMock(IndexedGaussian):
+    """A plug-in posterior that declares a flip rate (a float or one per batch member)."""
+
+    def __init__(self, base, label_noise):
+        super().__init__(base.mean, base.cov)
+        self.label_noise = label_noise
+
+
+def test_a_plug_in_models_label_noise_is_picked_up_and_zero_changes_nothing():
+    base = random_indexed_gaussian(40, batch_shape=(3,), seed=7)
+    X, ref = index_inputs(0, 25), index_inputs(25, 40)
+    rates = torch.tensor([0.0, 0.1, 0.3], dtype=F64)
+    noisy = _NoisyMock(base, rates)
+    zero = _NoisyMock(base, 0.0)
+    for method in ("closed_form", "adf"):
+        clean = GlobalEntropyReduction(base, ref, method=method)(X)
+        assert torch.equal(GlobalEntropyReduction(zero, ref, method=method)(X), clean)
+        got = GlobalEntropyReduction(noisy, ref, method=method)(X)
+        for r, eps in enumerate(rates.tolist()):  # each member at its own rate
+            one = GlobalEntropyReduction(_NoisyMock(base, eps), ref, method=method)(X)[r]
+            assert_close(got[r], one, rtol=1e-12, atol=1e-15)
+        assert_close(got[0], clean[0], rtol=1e-12, atol=1e-15)
+        assert (got[1:] < clean[1:]).all()
+    assert torch.equal(LocalEntropy(zero)(X), LocalEntropy(base)(X))
+    mean, var = base.marginals(X)
+    p = rates[:, None] + (1 - 2 * rates[:, None]) * torch.special.ndtr(mean / torch.sqrt(1 + var))
+    assert_close(LocalEntropy(noisy)(X), binary_entropy(p), rtol=1e-12, atol=1e-15)
+
+
+def test_global_score_of_a_noisy_classifier_is_its_mean_flipped_mutual_information():
+    g = torch.Generator().manual_seed(12)
+    X = torch.rand(2, 10, 2, generator=g, dtype=F64) * 4 - 2
+    y = (X[..., 0] > 0).to(F64)
+    y[:, 0], y[:, 1] = 1 - y[:, 0], 1.0  # a wrong answer, and both classes
+    clf = GPSymbolClassifier(label_noise="learn").fit(X, y)
+    eps = clf.label_noise  # one per member
+    pool = torch.rand(15, 2, generator=g, dtype=F64) * 4 - 2
+    ref = torch.rand(12, 2, generator=g, dtype=F64) * 4 - 2
+    mc, vc = clf.marginals(pool)
+    mr, vr = clf.marginals(ref)
+    cov = clf.cross_covariance(pool, ref)
+    e = eps[:, None, None]
+    want = probit_mutual_information(
+        mc[..., None], vc[..., None], mr[:, None], vr[:, None], cov, label_noise=e
+    ).mean(-1)
+    assert_close(global_entropy_reduction(clf, pool, ref), want, rtol=1e-12, atol=1e-15)
+    p = eps[:, None] + (1 - 2 * eps[:, None]) * clf.predict_proba(pool)
+    assert_close(local_entropy(clf, pool), binary_entropy(p), rtol=1e-12, atol=1e-15)
+
+
+def test_noisy_adf_and_refit_rank_candidates_like_the_noisy_closed_form():
+    g = torch.Generator().manual_seed(13)
+    X = torch.rand(8, 2, generator=g, dtype=F64) * 4 - 2
+    y = (X[:, 0] + 0.5 * X[:, 1] > 0).to(F64)
+    y[0], y[1] = 1.0, 0.0
+    clf = GPSymbolClassifier(label_noise=0.15).fit(X, y)
+    pool = torch.rand(40, 2, generator=g, dtype=F64) * 4 - 2
+    ref = torch.rand(40, 2, generator=g, dtype=F64) * 4 - 2
+    cf = global_entropy_reduction(clf, pool, ref)
+    for method, least in (("adf", 0.95), ("refit", 0.8)):
+        other = global_entropy_reduction(clf, pool, ref, method=method)
+        assert stats.spearmanr(cf.numpy(), other.numpy()).statistic > least, method
+    # flipped answers carry less information than exact ones
+    plain = GPSymbolClassifier().fit(X, y)
+    assert cf.sum() < global_entropy_reduction(plain, pool, ref).sum()

@@ -254,3 +254,14 @@ def test_bad_input_is_refused_naming_the_argument(mock):
         pending_global_entropy_reduction(mock, pool, ref, torch.zeros(63, 1, dtype=F64))
     with pytest.raises(InputDataError, match="qmc_samples"):
         pending_global_entropy_reduction(mock, pool, ref, points([0, 1]), qmc_samples=0)
+
+
+def test_label_noise_scores_by_the_flipped_closed_forms_and_refuses_pending_points():
+    model = random_indexed_gaussian(30, batch_shape=(2,), seed=31)
+    model.label_noise = torch.tensor([0.05, 0.2], dtype=torch.float64)
+    X, ref, pend = index_inputs(0, 12), index_inputs(12, 30), index_inputs(0, 1)
+    s = pending_scores(model, X, ref)
+    assert_close(s.information, GlobalEntropyReduction(model, ref)(X), rtol=1e-12, atol=0)
+    assert_close(s.entropy, LocalEntropy(model)(X), rtol=1e-12, atol=0)
+    with pytest.raises(InputDataError, match="X_pending: the pending criteria do not model label"):
+        pending_scores(model, X, ref, pend)

@@ -32,6 +32,7 @@ from torchsym.integrations.botorch import (  # noqa: E402
     qGlobalEntropyReduction,
     qLocalEntropy,
 )
+from torchsym.models import GPSymbolClassifier  # noqa: E402
 from torchsym.testing import index_inputs, random_indexed_gaussian  # noqa: E402
 
 F64 = torch.float64
@@ -97,6 +98,17 @@ def test_a_classifier_is_wrapped_for_you(clf, data):
     acq = qGlobalEntropyReduction(clf, ref)
     assert isinstance(acq.model, TorchsymModel)
     assert_close(acq(pool[:, None, :]), GlobalEntropyReduction(clf, ref)(pool), atol=1e-12, rtol=0)
+
+
+def test_a_model_with_label_noise_is_refused_not_scored_as_noise_free(data):
+    g = torch.Generator().manual_seed(3)
+    X = torch.rand(8, 2, generator=g, dtype=F64) * 4 - 2
+    y = (X[:, 0] > 0).to(F64)
+    y[0], y[1] = 1.0, 0.0
+    noisy = GPSymbolClassifier(label_noise=0.1).fit(X, y)
+    for make in (lambda: qGlobalEntropyReduction(noisy, data[1]), lambda: qLocalEntropy(noisy)):
+        with pytest.raises(UnsupportedError, match="label noise"):
+            make()
 
 
 # --------------------------------------------------------------------------- X_pending

@@ -6,6 +6,7 @@ import pytest
 import torch
 from torch.testing import assert_close
 
+from tests.torchsym.models.references import long_adam_fit
 from torchsym.models import GPSymbolClassifier
 from torchsym.models.newton import expected_log_phi, fit_sites
 
@@ -45,22 +46,9 @@ def test_expected_log_phi_derivatives_match_autograd_and_price():
 
 def _adam_reference(X, y, steps=4000):
     """A long Adam run with a decaying step size: the optimum the old fit approached."""
-    clf = GPSymbolClassifier(
-        lengthscale=1.0, outputscale=16.0, fit_method="adam", iterations=1, lr=0.0
-    ).fit(X, y)
-    Z = clf.gp.variational_strategy.inducing_points
+    clf = long_adam_fit(X, y, steps)
     with torch.no_grad():
-        L = clf._chol(Z)
-    params = [p for p in clf.gp.parameters() if p.requires_grad]
-    opt = torch.optim.Adam(params, lr=0.05)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps, eta_min=1e-5)
-    for _ in range(steps):
-        opt.zero_grad()
-        (-clf.elbo_fixed(L, y).sum()).backward()
-        opt.step()
-        sched.step()
-    with torch.no_grad():
-        return clf.elbo_fixed(L, y)
+        return clf.elbo_fixed(clf._chol(clf.gp.variational_strategy.inducing_points), y)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
