@@ -4,6 +4,7 @@
 
     torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0] [-o on.pt]
                       [--force] [--workers 1] [--robot]   # also on.queries.jsonl, on.png
+                      [--teacher-noise P] [--label-noise EPS|learn]   # a teacher who errs
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
@@ -85,6 +86,14 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="with --robot: only re-arrangements that keep each object on its face",
     )
+    lp.add_argument(
+        "--teacher-noise", type=_noise_option(False), default=0.0, metavar="P",
+        help="the simulated teacher flips each answer with probability P (seeded by --seed)",
+    )  # fmt: skip
+    lp.add_argument(
+        "--label-noise", type=_noise_option(True), default=None, metavar="EPS|learn",
+        help="the flip rate the model assumes, or learn to estimate it (default: P)",
+    )  # fmt: skip
     _add_threads(lp)
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
     ep.add_argument(
@@ -186,6 +195,23 @@ def _add_threads(parser: argparse.ArgumentParser) -> None:
 _count = whole_number(1)
 
 
+def _noise_option(learn: bool) -> Callable[[str], float | str]:
+    """An argparse type: a flip rate in ``[0, 0.5)`` (or ``learn``), with a one-line error."""
+
+    def parse(text: str) -> float | str:
+        from torchsym.models.noise import LEARN, check_label_noise
+
+        if learn or text != LEARN:
+            try:
+                return check_label_noise(text)
+            except ValueError:
+                pass
+        also = " or 'learn'" if learn else ""
+        raise argparse.ArgumentTypeError(f"must be a flip rate in [0, 0.5){also}, got {text!r}")
+
+    return parse
+
+
 def _cmd_experiment(a: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -267,6 +293,7 @@ def _cmd_learn(a: argparse.Namespace) -> int:
 
     from torchsym.active import (
         Learner,
+        NoisyTeacher,
         OracleTeacher,
         SituationBank,
         classification_rate,
@@ -284,19 +311,23 @@ def _cmd_learn(a: argparse.Namespace) -> int:
     bank_and = f"{pool} for the bank and " if pool else ""
     on = f"{a.workers} processes" if a.workers > 1 else "one process"
     _stage(f"sampling {a.symbol} situations: {bank_and}{a.test} for the test set ({on})")
+    noise = a.teacher_noise if a.label_noise is None else a.label_noise  # the model's eps
     with _SamplingBars() as bars:
         setup = learning_setup(
             a.symbol, pool, a.test, a.strategy, a.reference, a.seed, workers=a.workers,
-            progress=bars.update,
+            progress=bars.update, label_noise=noise,
         )  # fmt: skip
     symbol, X_test, y_test = setup.symbol, setup.X_test, setup.y_test
-    teacher = OracleTeacher(a.symbol)
+    teacher: Teacher = OracleTeacher(a.symbol)
+    if a.teacher_noise:  # its own generator, seeded: the same flips for the same answers
+        teacher = NoisyTeacher(teacher, a.teacher_noise, seed=a.seed)
     rate_of = f"test rate: share of the {a.test} test situations it classifies right"
     log = _QueryLog(
         a,
         paths,
         symbol,
         lambda: float(classification_rate(symbol.classifier, X_test, y_test)),  # type: ignore[arg-type]
+        getattr(teacher, "flipped", None),
     )
     with log:
         if a.robot:
@@ -324,8 +355,10 @@ def _cmd_learn(a: argparse.Namespace) -> int:
                     f"  belief {float(rec.proposal.belief):.2f}",
                     scene=int(rec.index),
                 )
+    eps = symbol.classifier.label_noise if noise == "learn" else None
+    learned = "" if eps is None else f", learned label noise {float(eps):.3f}"
     print(
-        f"saved {', '.join(paths)}; final test rate {log.rates[-1]:.3f} "
+        f"saved {', '.join(paths)}; final test rate {log.rates[-1]:.3f}{learned} "
         f"({time.perf_counter() - t0:.1f} s)",
         file=sys.stderr,
     )
@@ -378,14 +411,16 @@ class _QueryLog:
 
     A line on stdout, a JSON line in ``SYMBOL.queries.jsonl`` (the scene in scenegen's format,
     the question under ``"asked"``), the symbol saved; the rate curve (PNG) when the run ends,
-    however it ends.
+    however it ends. With a noisy teacher (``flipped``: its record) each answer says whether
+    it was flipped.
     """
 
     def __init__(
         self, a: argparse.Namespace, paths: tuple[str, str, str], symbol: Symbol,
-        rate: Callable[[], float],
+        rate: Callable[[], float], flipped: list[bool] | None = None,
     ) -> None:  # fmt: skip
         self.a, self.paths, self.symbol, self.rate = a, paths, symbol, rate
+        self.flipped = flipped
         self.rates: list[float] = []
         self.labels: list[bool] = []
         self._file: IO[str] | None = None
@@ -402,6 +437,9 @@ class _QueryLog:
         q, label, rate = len(self.rates), bool(rec.label), self.rate()
         self.rates.append(rate)
         self.labels.append(label)
+        if self.flipped:  # the teacher's last answer is this one
+            asked["flipped"] = self.flipped[-1]
+            tail += " (flipped)" if self.flipped[-1] else ""
         answer = f" -> {'yes' if label else 'no '}{tail}" if q else ""
         print(f"query {q:2d}/{self.a.queries}: {head}{answer}  test rate {rate:.3f}", flush=True)
         situation = rec.situation
@@ -429,36 +467,10 @@ class _QueryLog:
             self._file.close()
         if self.rates:
             a = self.a
-            _plot_rates(
-                self.paths[2], f"{a.symbol}, {a.strategy}, seed {a.seed}", self.rates, self.labels
-            )
+            from torchsym.experiments.plots import plot_learn_curve
 
-
-def _plot_rates(path: str, title: str, rates: Sequence[float], labels: Sequence[bool]) -> None:
-    """The test rate after each query (query 0: the initial example), its answer marked."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator
-
-    fig = Figure(figsize=(5.5, 3.4))
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    ax.plot(range(len(rates)), rates, "-", color="0.5", zorder=1)
-    for want, marker, colour, name in (
-        (True, "o", "tab:green", "yes"),
-        (False, "s", "tab:red", "no"),
-    ):
-        q = [i for i, y in enumerate(labels) if y == want]
-        if q:
-            ax.plot(q, [rates[i] for i in q], marker, color=colour, label=f"answer {name}")
-    ax.set_title(title)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("queries (0: the initial example)")
-    ax.set_ylabel("test classification rate")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path)
+            title = f"{a.symbol}, {a.strategy}, seed {a.seed}"
+            plot_learn_curve(self.paths[2], title, self.rates, self.labels)
 
 
 def _learn_with_robot(

@@ -204,6 +204,46 @@ def test_cli_learn_with_the_robot_uses_the_robot_source(tmp_path, capsys, monkey
     assert (tmp_path / "close.png").exists()
 
 
+def test_cli_learn_with_a_noisy_teacher_marks_the_flips_and_tells_the_model(tmp_path, capsys):
+    """--teacher-noise flips the oracle's answers (seeded); the model assumes that rate."""
+    out = tmp_path / "u.pt"
+    args = ["learn", "upright", *SMALL, "--queries", "8", "--teacher-noise", "0.4", "-o", str(out)]
+    assert main(args) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("query")]
+    rows = _jsonl(tmp_path / "u.queries.jsonl")
+    flipped = [row["asked"]["flipped"] for row in rows]
+    assert any(flipped[1:]) and not all(flipped[1:])
+    assert [("(flipped)" in line) for line in lines[1:]] == flipped[1:]
+    # the answer is the oracle's (`torchsym state`) unless it was flipped
+    assert main(["state", str(tmp_path / "u.queries.jsonl"), "--json"]) == 0
+    states = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    pairs = zip(rows, states, strict=True)
+    assert [(row["asked"]["atom"] in st) != row["asked"]["label"] for row, st in pairs] == flipped
+    assert Symbol.load(out).classifier.label_noise == 0.4
+    assert main([*args, "--force", "--label-noise", "0"]) == 0
+    assert Symbol.load(out).classifier.label_noise == 0.0
+    assert main([*args, "--force", "--label-noise", "learn"]) == 0
+    assert "learned label noise" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert 0 <= float(Symbol.load(out).classifier.label_noise) < 0.5
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--teacher-noise", "0.7"], "argument --teacher-noise: must be a flip rate in [0, 0.5)"),
+        (["--teacher-noise", "learn"], "argument --teacher-noise: must be a flip rate"),
+        (["--label-noise", "-1"], "argument --label-noise: must be a flip rate in [0, 0.5) or"),
+        (["--label-noise", "often"], "got 'often'"),
+    ],
+)
+def test_cli_learn_bad_noise_is_one_line_naming_the_argument(tmp_path, capsys, extra, needle):
+    with pytest.raises(SystemExit) as e:
+        main(["learn", "upright", *TINY, *extra, "-o", str(tmp_path / "x.pt")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and needle in err[-1] and "Traceback" not in "".join(err)
+    assert list(tmp_path.iterdir()) == []
+
+
 # ------------------------------------------------------------------------------ experiment
 @pytest.mark.parametrize(
     ("extra", "needle"),

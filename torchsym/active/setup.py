@@ -15,6 +15,7 @@ from torch import Tensor
 
 from torchsym.acquisition import Strategy
 from torchsym.errors import InputDataError
+from torchsym.models.noise import LabelNoise, check_label_noise
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols.features import Situation, situations
 from torchsym.symbols.registry import symbol_spec
@@ -60,6 +61,7 @@ def learning_setup(
     *,
     workers: int = 1,
     progress: SetupProgress | None = None,
+    label_noise: LabelNoise = 0.0,
 ) -> LearningSetup:
     """Seed torch, sample the bank and the test set, and make the symbol and the references.
 
@@ -77,6 +79,8 @@ def learning_setup(
         workers: Processes that sample the scenes (``1``: this one); any number gives the same
             setup.
         progress: Told of each sampled scene (:data:`SetupProgress`), or ``None``.
+        label_noise: The flip rate the symbol's classifier assumes of the teacher's answers,
+            or ``"learn"`` (:mod:`torchsym.models.noise`; default 0: every answer exact).
 
     Returns:
         The setup.
@@ -84,9 +88,11 @@ def learning_setup(
     Raises:
         UnknownSymbolError: For a symbol that is not registered (or, with a test set, has no
             oracle).
-        InputDataError: For a negative ``pool`` or ``test``, or ``workers < 1``.
+        InputDataError: For a negative ``pool`` or ``test``, ``workers < 1``, or a
+            ``label_noise`` that is not a flip rate in ``[0, 0.5)`` or ``"learn"``.
     """
     spec = symbol_spec(symbol)
+    label_noise = check_label_noise(label_noise, "learning_setup: label_noise")  # before sampling
     for name, value, least in (("pool", pool, 0), ("test", test or 0, 0), ("workers", workers, 1)):
         if value < least:
             raise InputDataError(f"learning_setup: {name} must be at least {least}, got {value}")
@@ -107,6 +113,5 @@ def learning_setup(
         g = torch.Generator().manual_seed(seed)
         idx = torch.randperm(len(bank), generator=g)[:reference].tolist()
         ref = [bank[i] for i in idx]
-    return LearningSetup(
-        symbol=spec.symbol(), pool=bank, reference=ref, X_test=X_test, y_test=y_test
-    )
+    symbol_ = spec.symbol(label_noise=label_noise) if label_noise else spec.symbol()
+    return LearningSetup(symbol=symbol_, pool=bank, reference=ref, X_test=X_test, y_test=y_test)

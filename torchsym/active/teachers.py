@@ -44,12 +44,18 @@ class OracleTeacher:
 
 
 class NoisyTeacher:
-    """Another teacher whose answers are flipped with probability ``p``.
+    """Another teacher whose answers are flipped with probability ``p``, each independently.
+
+    A model told the rate (``GPSymbolClassifier(label_noise=p)``, :mod:`torchsym.models.noise`)
+    expects exactly these answers.
 
     Args:
         teacher: The teacher to corrupt.
         p: Flip probability in [0, 1].
         seed: Seed of the flips.
+
+    Attributes:
+        flipped: Whether each answer so far was flipped, in the order given.
 
     Raises:
         InputDataError: For ``p`` outside [0, 1].
@@ -61,8 +67,11 @@ class NoisyTeacher:
         self.teacher = teacher
         self.p = p
         self._rng = random.Random(seed)
+        self.flipped: list[bool] = []
 
     def label(self, situation: Situation) -> bool:
-        """The wrapped teacher's answer, flipped with probability ``p``."""
+        """The wrapped teacher's answer, flipped with probability ``p`` (recorded)."""
         y = self.teacher.label(situation)
-        return (not y) if self._rng.random() < self.p else y
+        flip = self._rng.random() < self.p
+        self.flipped.append(flip)
+        return (not y) if flip else y

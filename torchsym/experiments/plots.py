@@ -2,17 +2,19 @@
 
 :func:`plot_fig2` (experiment 1: rate against queries per symbol, and the std of one learner),
 :func:`plot_fig3` (experiment 2: rate, planned-vs-sensed feature error and failed builds) and
-:func:`plot_fig5` (experiment 3: discounted cumulative reward per grounding).
+:func:`plot_fig5` (experiment 3: discounted cumulative reward per grounding), and
+:func:`plot_learn_curve` (one ``torchsym learn`` run: the rate after each answer).
 """
 
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_fig2", "plot_fig3", "plot_fig5"]
+__all__ = ["plot_fig2", "plot_fig3", "plot_fig5", "plot_learn_curve"]
 
 STYLES = {"random": ":", "local": "--", "global": "-"}
 """Line style per strategy."""
@@ -186,5 +188,41 @@ def plot_fig5(rewards: str | Path, path: str | Path) -> None:
     ax.set_title("Experiment 3: clean-up with learned symbols")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_learn_curve(
+    path: str | Path, title: str, rates: Sequence[float], labels: Sequence[bool]
+) -> None:
+    """The test rate after each query of one run (query 0: the initial example), answers marked.
+
+    Args:
+        path: The PNG to write.
+        title: The figure's title.
+        rates: The test rate after each query, ``queries + 1``.
+        labels: The answer of each query (``True``: yes), as many.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    fig = Figure(figsize=(5.5, 3.4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot(range(len(rates)), rates, "-", color="0.5", zorder=1)
+    for want, marker, colour, name in (
+        (True, "o", "tab:green", "yes"),
+        (False, "s", "tab:red", "no"),
+    ):
+        q = [i for i, y in enumerate(labels) if y == want]
+        if q:
+            ax.plot(q, [rates[i] for i in q], marker, color=colour, label=f"answer {name}")
+    ax.set_title(title)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("queries (0: the initial example)")
+    ax.set_ylabel("test classification rate")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(path)

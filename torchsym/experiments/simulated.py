@@ -10,6 +10,10 @@ one batched classifier (``batch_shape = (R,)``) and one batched acquisition call
 and makes the choices a single learner with that seed makes.
 
 The simulated teacher is the symbol's oracle, evaluated once for the bank and the test set.
+A teacher who errs (:func:`noisy_answers`) is a table of answers per run and bank situation,
+each flipped with probability ``p``: :func:`batched_runs` takes it as ``answers``, so that a
+noise-aware and a noise-unaware model meet the very same teacher (a run never asks about a
+situation twice, so each of its answers is flipped independently).
 """
 
 from __future__ import annotations
@@ -32,7 +36,30 @@ from torchsym.symbols.data import SymbolData, symbol_data
 from torchsym.symbols.registry import symbol_classifier
 from torchsym.symbols.symbol import Symbol
 
-__all__ = ["batched_runs", "run_experiment"]
+__all__ = ["batched_runs", "noisy_answers", "run_experiment"]
+
+
+def noisy_answers(labels: Tensor, runs: int, p: float, seed: int) -> Tensor:
+    """The answers of a teacher who flips each one with probability ``p``, per run.
+
+    Args:
+        labels: The oracle's labels of the bank, ``N`` (0.0 or 1.0).
+        runs: ``R``.
+        p: The flip probability, in ``[0, 1]``.
+        seed: Seeds the flips (one generator for all runs).
+
+    Returns:
+        ``R x N``: run ``r``'s answer about bank situation ``i``, ``labels`` flipped where
+        ``U(0, 1) < p``, in ``labels``' dtype.
+
+    Raises:
+        InputDataError: For ``p`` outside ``[0, 1]`` or ``runs < 1``.
+    """
+    if not 0.0 <= p <= 1.0 or runs < 1:
+        raise InputDataError(f"noisy_answers: p must be in [0, 1] and runs >= 1, got {p}, {runs}")
+    g = torch.Generator().manual_seed(seed)
+    flips = torch.rand(runs, labels.shape[-1], generator=g) < p
+    return torch.where(flips.to(labels.device), 1 - labels, labels)
 
 
 def batched_runs(
@@ -45,6 +72,8 @@ def batched_runs(
     seed: int = 0,
     classifier: Callable[[], GPSymbolClassifier] | None = None,
     progress: Callable[[int], None] | None = None,
+    *,
+    answers: Tensor | None = None,
 ) -> Tensor:
     """``runs`` independent active-learning runs of one strategy: one batched learner.
 
@@ -58,6 +87,9 @@ def batched_runs(
         seed: Run ``r`` is seeded ``seed + r`` (its first example, references, candidates).
         classifier: Makes the (batched) classifier; default: the registry's for the symbol.
         progress: Called with the query number after each query.
+        answers: The teacher's answers, ``R x N_bank`` (run ``r`` about bank situation
+            ``i``; e.g. :func:`noisy_answers`); default the oracle's, ``data.y_bank``. The
+            initial example is the oracle's positive either way.
 
     Returns:
         Classification rates on the test set, shape ``(queries + 1) x R`` (row 0: after the
@@ -65,10 +97,16 @@ def batched_runs(
 
     Raises:
         UnknownStrategyError: For an unknown strategy.
-        InputDataError: For a bank without positive situations or too few situations.
+        InputDataError: For a bank without positive situations, too few situations, or
+            ``answers`` of the wrong shape.
     """
     strategy = check_strategy(strategy)
     n_bank = len(data.y_bank)
+    if answers is not None and answers.shape != (runs, n_bank):
+        raise InputDataError(
+            f"answers has shape {tuple(answers.shape)}, expected (runs, bank) = {(runs, n_bank)}"
+        )
+    rows = torch.arange(runs)
     if not bool((data.y_bank == 1).any()):
         raise InputDataError(f"{data.symbol}: the bank has no situation where the symbol holds")
     if candidates > n_bank - queries - 1:
@@ -83,7 +121,7 @@ def batched_runs(
     rates[0] = classification_rate(model, data.X_test, data.y_test)
     for q in range(1, queries + 1):
         p = learner.ask()
-        learner.tell(p, data.y_bank[p.index])
+        learner.tell(p, data.y_bank[p.index] if answers is None else answers[rows, p.index])
         rates[q] = classification_rate(model, data.X_test, data.y_test)
         if progress is not None:
             progress(q)

@@ -86,3 +86,15 @@ def test_bad_sizes_are_refused_naming_the_argument(kwargs, needle):
     args = {"pool": 5, "test": 3, "strategy": "local", "reference": 1, **kwargs}
     with pytest.raises(InputDataError, match=needle):
         learning_setup("upright", **args)
+
+
+def test_the_label_noise_goes_to_the_classifier_and_is_checked_before_sampling(monkeypatch):
+    setup = learning_setup("upright", 5, None, "local", 1, label_noise=0.1)
+    assert setup.symbol.classifier.config["label_noise"] == 0.1
+    assert (
+        learning_setup("upright", 5, None, "local", 1).symbol.classifier.config["label_noise"]
+        == 0.0
+    )
+    monkeypatch.setattr("torchsym.active.setup.sample_stages", None)  # nothing is sampled
+    with pytest.raises(InputDataError, match=r"learning_setup: label_noise must be a flip rate"):
+        learning_setup("upright", 5, None, "local", 1, label_noise=0.7)

@@ -52,3 +52,11 @@ def test_bad_teachers_raise_the_package_errors(monkeypatch):
     with pytest.raises(InputDataError, match="p must be") as v:
         NoisyTeacher(OracleTeacher("close"), 1.5)
     assert isinstance(v.value, ValueError)
+
+
+def test_noisy_teacher_records_which_answers_it_flipped(close_pool):
+    labels = [OracleTeacher("close").label(s) for s in close_pool]
+    t = NoisyTeacher(OracleTeacher("close"), p=0.3, seed=4)
+    answers = [t.label(s) for s in close_pool]
+    assert t.flipped == [a != v for a, v in zip(answers, labels, strict=True)]
+    assert 0 < sum(t.flipped) < len(close_pool)

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from torchsym.errors import InputDataError, UnknownStrategyError
-from torchsym.experiments import CURVE_COLUMNS, batched_runs, run_experiment
+from torchsym.experiments import CURVE_COLUMNS, batched_runs, noisy_answers, run_experiment
 from torchsym.symbols import symbol_classifier, symbol_data
 
 
@@ -74,3 +74,39 @@ def test_run_r_is_the_single_run_seeded_seed_plus_r(upright):
     for r in range(2):
         single = batched_runs(upright, "global", runs=1, seed=4 + r, **kw)
         torch.testing.assert_close(rates[:, r], single[:, 0], rtol=0, atol=1e-12)
+
+
+def test_noisy_answers_flip_each_answer_with_probability_p_seeded_and_nested():
+    labels = (torch.arange(400) % 3 == 0).to(torch.float64)
+    a = noisy_answers(labels, 50, 0.1, seed=3)
+    assert a.shape == (50, 400) and a.dtype == labels.dtype
+    assert torch.equal(a, noisy_answers(labels, 50, 0.1, seed=3))
+    flipped = a != labels
+    assert abs(float(flipped.double().mean()) - 0.1) < 0.01
+    more = noisy_answers(labels, 50, 0.2, seed=3) != labels
+    assert (more | ~flipped).all()  # the same draws: the 10% flips are among the 20% ones
+    assert torch.equal(noisy_answers(labels, 2, 0.0, seed=3), labels.expand(2, 400))
+    with pytest.raises(InputDataError, match="noisy_answers: p must be in"):
+        noisy_answers(labels, 2, 1.5, seed=0)
+
+
+def test_batched_runs_ask_the_given_answers(upright):
+    kw = {"runs": 3, "queries": 3, "candidates": 30, "references": 40, "seed": 5}
+    exact = upright.y_bank.expand(3, -1)
+    clean = batched_runs(upright, "global", classifier=_fast, **kw)
+    torch.testing.assert_close(
+        batched_runs(upright, "global", classifier=_fast, answers=exact, **kw),
+        clean,
+        rtol=0,
+        atol=0,
+    )
+    noisy = noisy_answers(upright.y_bank, 3, 0.3, seed=1)
+
+    def aware():
+        return symbol_classifier("upright", label_noise=0.3)
+
+    rates = batched_runs(upright, "global", classifier=aware, answers=noisy, **kw)
+    assert rates.shape == (4, 3) and ((rates >= 0) & (rates <= 1)).all()
+    torch.testing.assert_close(rates[0], clean[0], rtol=0, atol=0)  # the same first positive
+    with pytest.raises(InputDataError, match=r"answers has shape \(2, 300\), expected"):
+        batched_runs(upright, "global", classifier=_fast, answers=noisy[:2], **kw)
