@@ -88,6 +88,7 @@ nav:
       - scikit-activeml: plugins/skactiveml.md
   - Experiments: experiments.md
   - Performance: performance.md
+  - Reliability: reliability.md
   - Examples:
       - examples/index.md
       - examples/botorch_loop.md

@@ -74,7 +74,7 @@ from torchsym.models.noise import (
     check_label_noise,
     noise_for,
 )
-from torchsym.models.persistence import load_state
+from torchsym.models.persistence import load_state, rebuilt
 from torchsym.models.posterior import joint_posterior
 from torchsym.models.variational import (
     VariationalGP,
@@ -661,9 +661,8 @@ class GPSymbolClassifier(torch.nn.Module):
         Raises:
             InputDataError: If the file is not a saved classifier (a ``ValueError``).
         """
-        return cls.from_state(
-            load_state(path, "torchsym.GPSymbolClassifier/1", "GPSymbolClassifier")
-        )
+        d = load_state(path, "torchsym.GPSymbolClassifier/1", "GPSymbolClassifier")
+        return rebuilt(path, "GPSymbolClassifier", lambda: cls.from_state(d))
 
     @classmethod
     def from_state(cls, d: dict[str, Any]) -> GPSymbolClassifier:

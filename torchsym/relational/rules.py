@@ -464,14 +464,17 @@ def parse_rule(text: str, where: str = "") -> NIDRule:
         raise RelationalError(f"{at}outcome probabilities sum to {total:.6g}, not 1")
     probs = [p / total for p in probs]
     noise = max(0.0, 1.0 - sum(probs))
-    return NIDRule(
-        action=action,
-        context=context,
-        outcomes=tuple(outcomes),
-        probabilities=tuple(probs),
-        noise=noise,
-        default=default,
-    )
+    try:
+        return NIDRule(
+            action=action,
+            context=context,
+            outcomes=tuple(outcomes),
+            probabilities=tuple(probs),
+            noise=noise,
+            default=default,
+        )
+    except RelationalError as e:  # a rule that parses but is not well formed
+        raise RelationalError(f"{at}{e}") from None
 
 
 def parse_rules(text: str) -> RuleSet:

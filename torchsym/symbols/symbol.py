@@ -18,7 +18,8 @@ import torch
 from torch import Tensor
 
 from scenegen.scene import Scene
-from torchsym.models.gp_classifier import GPSymbolClassifier, load_state
+from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.models.persistence import load_state, rebuilt
 from torchsym.symbols.features import FeatureMap, Situation, feature_map
 
 __all__ = ["Domain", "Symbol", "ground_args"]
@@ -107,10 +108,14 @@ class Symbol:
             ValueError: If the file is not a saved symbol.
         """
         d = load_state(path, "torchsym.Symbol/1", "torchsym Symbol")
-        return cls(
-            d["name"],
-            int(d["arity"]),
-            feature_map(d["features"]),
-            GPSymbolClassifier.from_state(d["classifier"]),
-            domain,
+        return rebuilt(
+            path,
+            "torchsym Symbol",
+            lambda: cls(
+                d["name"],
+                int(d["arity"]),
+                feature_map(d["features"]),
+                GPSymbolClassifier.from_state(d["classifier"]),
+                domain,
+            ),
         )

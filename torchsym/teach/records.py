@@ -472,6 +472,8 @@ def _json(raw: bytes, name: str, no: int) -> Any:
         return json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise SessionError(f"{name}, line {no}: corrupt line ({_short(e)})") from None
+    except RecursionError:
+        raise SessionError(f"{name}, line {no}: corrupt line (JSON nested too deeply)") from None
 
 
 def _short(e: Exception) -> str:

@@ -176,6 +176,7 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
 class _Handler(BaseHTTPRequestHandler):
     server: TeachingServer
     protocol_version = "HTTP/1.1"
+    default_request_version = "HTTP/1.1"  # even a garbled request line gets a status line
     timeout = CONNECTION_TIMEOUT
 
     def log_message(self, format: str, *args: Any) -> None:
