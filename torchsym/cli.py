@@ -2,10 +2,12 @@
 
 ::
 
-    torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0] [-o on.pt]
-                      [--force] [--workers 1] [--robot]   # also on.queries.jsonl, on.png
+    torchsym learn on [--strategy global|local|random] [--queries 20] [--seed 0]
+                      [-o on.learned.pt] [--force] [--workers 1] [--robot]
+                      # also on.learned.queries.jsonl, on.learned.png
                       [--teacher-noise P] [--label-noise EPS|learn]   # a teacher who errs
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
+                        [--overwrite]
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
     torchsym teach on [--teacher web|terminal] [--queries 20] [--session FILE] [--resume]
@@ -67,8 +69,8 @@ def _parser() -> argparse.ArgumentParser:
         "-o",
         "--output",
         default=None,
-        help="where to save the symbol (SYMBOL.pt); the queried scenes go beside it "
-        "(SYMBOL.queries.jsonl) and the rate curve (SYMBOL.png)",
+        help="where to save the symbol (SYMBOL.learned.pt); the queried scenes go beside it "
+        "(SYMBOL.learned.queries.jsonl) and the rate curve (SYMBOL.learned.png)",
     )
     lp.add_argument("--force", action="store_true", help="replace outputs that exist")
     lp.add_argument(
@@ -118,6 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument("--references", type=_count, default=100, help="references (global)")
     ep.add_argument("--seed", type=int, default=0)
     ep.add_argument("-o", "--output", required=True, help="output folder")
+    ep.add_argument("--overwrite", action="store_true", help="replace an earlier run there")
     ep.add_argument(
         "--workers",
         type=_count,
@@ -168,6 +171,7 @@ def _parser() -> argparse.ArgumentParser:
     kp.add_argument("--samples", type=_count, default=3000, help="PRADA's sampled sequences")
     kp.add_argument("--discount", type=float, default=0.95, help="of reward and planner")
     kp.add_argument("-o", "--output", required=True, help="output folder")
+    kp.add_argument("--overwrite", action="store_true", help="replace an earlier run there")
     _add_threads(kp)
     return p
 
@@ -249,6 +253,7 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
                 a.seed,
                 progress=progress,
                 keep_faces=a.keep_faces,
+                overwrite=a.overwrite,
             )
             files = ("builds.csv", "built.jsonl", "curves.csv", "fig3.png", "config.json")
         else:
@@ -265,8 +270,13 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
                 a.seed,
                 progress,
                 a.workers,
+                overwrite=a.overwrite,
             )
             files = ("curves.csv", "fig2.png", "config.json")
+    except KeyboardInterrupt:
+        done, total = (bars[0].n, bars[0].total) if bars else (0, "?")
+        print(f"\ninterrupted; {done} of {total} queries done, kept in {a.output}", file=sys.stderr)
+        return 130
     finally:
         for bar in bars:
             bar.close()
@@ -302,10 +312,14 @@ def _cmd_learn(a: argparse.Namespace) -> int:
     )
 
     t0 = time.perf_counter()
-    paths = _learn_outputs(a.output or f"{a.symbol}.pt")
+    paths = _learn_outputs(a.output or f"{a.symbol}.learned.pt")  # never teach's SYMBOL.pt
     taken = [p for p in paths if os.path.exists(p)]
     if taken and not a.force:
         print(f"torchsym learn: error: {taken[0]} exists (--force replaces it)", file=sys.stderr)
+        return 2
+    folder = os.path.dirname(os.path.abspath(paths[0]))
+    if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+        print(f"torchsym learn: error: -o {paths[0]}: cannot write in {folder}", file=sys.stderr)
         return 2
     pool = 0 if a.robot else a.pool  # the robot builds its queries: no bank to sample
     bank_and = f"{pool} for the bank and " if pool else ""
@@ -631,6 +645,7 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
             horizon=a.horizon,
             samples=a.samples,
             progress=progress,
+            overwrite=a.overwrite,
         )
     finally:
         for bar in bars:
@@ -660,10 +675,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f"torchsym: error: no such file: {e.filename}", file=sys.stderr)
         return 2
-    except (TorchsymError, ValueError, KeyError, OSError) as e:
+    except (TorchsymError, ValueError, KeyError, OSError, OverflowError, RecursionError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"torchsym {a.command}: error: {msg}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\ntorchsym {a.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {

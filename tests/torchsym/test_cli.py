@@ -1,8 +1,11 @@
 """The ``torchsym`` command: state, learn, experiment and calibrate; one-line errors."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -158,8 +161,9 @@ def test_cli_learn_force_replaces_and_an_interrupted_run_keeps_its_queries(
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        with pytest.raises(KeyboardInterrupt):
-            main(["learn", "close", *TINY[:1], "3", *TINY[2:], "-o", str(out), "--force"])
+        code = main(["learn", "close", *TINY[:1], "3", *TINY[2:], "-o", str(out), "--force"])
+        seen = capsys.readouterr()
+        assert code == 130 and "torchsym learn: interrupted" in seen.err
         assert torch.get_num_threads() == 2 and threads == [1, 1]
     finally:
         torch.set_num_threads(before)
@@ -167,7 +171,7 @@ def test_cli_learn_force_replaces_and_an_interrupted_run_keeps_its_queries(
     assert [row["asked"]["number"] for row in rows] == [0, 1]
     assert Symbol.load(out).classifier.train_X.shape == (2, 18)
     assert (tmp_path / "close.png").read_bytes().startswith(b"\x89PNG")
-    assert len([x for x in capsys.readouterr().out.splitlines() if x.startswith("query")]) == 2
+    assert len([x for x in seen.out.splitlines() if x.startswith("query")]) == 2
 
 
 def test_cli_learn_with_the_robot_uses_the_robot_source(tmp_path, capsys, monkeypatch):
@@ -344,3 +348,88 @@ def test_threads_must_be_positive(capsys):
     with pytest.raises(SystemExit):
         main(["learn", "close", "--threads", "0"])
     assert "--threads" in capsys.readouterr().err
+
+
+# ------------------------------------------------- nothing destroyed: issue 17's probes
+def test_learn_never_writes_over_a_taught_symbol(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "close.pt").write_bytes(b"a person taught this")  # teach's default name
+    assert main(["learn", "close", *SMALL]) == 0
+    assert (tmp_path / "close.pt").read_bytes() == b"a person taught this"
+    assert Symbol.load(tmp_path / "close.learned.pt").name == "close"
+    assert (tmp_path / "close.learned.queries.jsonl").exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_learn_refuses_an_unwritable_output_before_any_work(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        assert main(["learn", "close", *SMALL, "-o", str(ro / "x.pt")]) == 2
+    finally:
+        ro.chmod(0o700)
+    err = capsys.readouterr().err
+    assert "cannot write in" in err and "sampling" not in err
+
+
+def test_learn_refuses_an_output_under_a_file_before_any_work(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    assert main(["learn", "close", *SMALL, "-o", str(tmp_path / "f" / "x.pt")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write in" in err.strip().splitlines()[-1] and "sampling" not in err
+
+
+def test_an_experiment_folder_with_results_is_kept_unless_overwrite(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "curves.csv").write_text("a finished run\n")
+    (out / "config.json").write_text('{"finished": true}\n')
+    args = ["experiment", "-o", str(out), "--symbols", "close", "--strategies", "random"]
+    small = [
+        "--runs",
+        "2",
+        "--queries",
+        "2",
+        "--test",
+        "100",
+        "--bank",
+        "100",
+        "--candidates",
+        "20",
+    ]
+    assert main(args + small) == 2
+    assert "holds an earlier run; pass --overwrite" in capsys.readouterr().err
+    assert (out / "curves.csv").read_text() == "a finished run\n"
+    assert main(args + small + ["--overwrite"]) == 0
+    assert json.loads((out / "config.json").read_text())["finished"] is True
+
+
+def test_a_killed_experiment_leaves_a_folder_that_says_it_is_unfinished(tmp_path, monkeypatch):
+    import torchsym.experiments.simulated as simulated
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(simulated, "symbol_data", killed)
+    out = tmp_path / "out"
+    args = ["experiment", "-o", str(out), "--symbols", "close", "--runs", "2", "--queries", "2"]
+    assert main([*args, "--test", "100", "--bank", "100", "--candidates", "20"]) == 130
+    assert json.loads((out / "config.json").read_text())["finished"] is False
+
+
+def test_ctrl_c_in_an_experiment_is_one_line(tmp_path):
+    out = tmp_path / "out"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "torchsym.cli", "experiment", "-o", str(out), "--symbols", "close"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / "config.json").exists():
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 130 and "Traceback" not in err, err
+    assert f"kept in {out}" in err.strip().splitlines()[-1]
+    assert json.loads((out / "config.json").read_text())["finished"] is False

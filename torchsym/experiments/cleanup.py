@@ -250,6 +250,7 @@ def run_cleanup_experiment(
     rule_options: dict[str, Any] | None = None,
     planner_options: dict[str, Any] | None = None,
     progress: Callable[[str, int, int, int], None] | None = None,
+    overwrite: bool = False,
 ) -> Path:
     """Run experiment 3 and write its outputs (see the module docstring) to ``out``.
 
@@ -268,6 +269,7 @@ def run_cleanup_experiment(
         discount: ``gamma`` of the real reward and of the planner.
         horizon: The planner's horizon.
         samples: The planner's sampled action sequences.
+        overwrite: Replace an earlier run in ``out`` (refused otherwise).
         noise: The world's noise (default :class:`~torchsym.cleanup.world.CleanupNoise`).
         rule_options: More keyword arguments of ``learn_rules`` (``alpha``, ``p_min``...).
         planner_options: More keyword arguments of ``PRADA`` (``noise_softener``...).
@@ -292,7 +294,7 @@ def run_cleanup_experiment(
     }
     gs, qs = _check(groundings, queries, sizes, discount)
     learn_rules, PRADA, AtomCountReward = _relational()
-    out = output_folder(out, "run_cleanup_experiment")
+    out = output_folder(out, "run_cleanup_experiment", overwrite)
     (out / "rules").mkdir(exist_ok=True)
     noise = noise if noise is not None else CleanupNoise()
     settings = [(g, q) for g in gs for q in (qs if g in GROUNDING_STRATEGY else [0])]
@@ -319,6 +321,7 @@ def run_cleanup_experiment(
         "seconds": {},
         "finished": False,
     }
+    write_json(out / "config.json", config)  # unfinished, before any result is cut
     runs_csv, settings_csv = out / "runs.csv", out / "settings.csv"
     runs_csv.write_text(",".join(RUN_COLUMNS) + "\n", encoding="utf-8")
     settings_csv.write_text(",".join(SETTING_COLUMNS) + "\n", encoding="utf-8")

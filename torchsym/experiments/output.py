@@ -21,15 +21,31 @@ CURVE_COLUMNS = ("symbol", "strategy", "query", "mean", "std", "runs")
 """The columns of ``curves.csv``, exactly."""
 
 
-def output_folder(out: str | Path, caller: str) -> Path:
-    """The output folder, made if missing.
+def output_folder(out: str | Path, caller: str, overwrite: bool = False) -> Path:
+    """The output folder, made if missing; one that holds results only with ``overwrite``.
+
+    With ``overwrite``, the old ``config.json`` goes first, so that a run killed before its
+    own first write leaves no folder claiming a finished run it no longer holds.
+
+    Args:
+        out: The folder.
+        caller: For the message.
+        overwrite: Whether the results of an earlier run may be replaced.
 
     Raises:
-        InputDataError: If the path exists and is not a folder.
+        InputDataError: If the path exists and is not a folder, or holds files and
+            ``overwrite`` is false.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputDataError(f"{caller}: output {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise InputDataError(
+                f"{caller}: output folder {out} holds an earlier run; pass --overwrite "
+                "(overwrite=True) to replace it, or choose another folder"
+            )
+        (out / "config.json").unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     return out
 

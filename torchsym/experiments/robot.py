@@ -97,6 +97,8 @@ def run_robot_experiment(
     builder: Callable[..., Any] | None = None,
     progress: Callable[[str, str, int], None] | None = None,
     keep_faces: bool = False,
+    *,
+    overwrite: bool = False,
 ) -> Path:
     """Experiment 2 in simulation: the robot builds every query (a ``RobotSource``).
 
@@ -119,6 +121,7 @@ def run_robot_experiment(
         progress: Called with ``(symbol, strategy, query)`` after each query.
         keep_faces: Candidates keep every object's resting face
             (:class:`~torchsym.active.RobotSource`).
+        overwrite: Replace an earlier run in ``out`` (refused otherwise).
 
     Returns:
         The output folder.
@@ -141,7 +144,7 @@ def run_robot_experiment(
             raise UnknownSymbolError(f"run_robot_experiment: symbol {s!r} has no oracle")
     for s in strategies:
         check_strategy(s)
-    out = output_folder(out, "run_robot_experiment")
+    out = output_folder(out, "run_robot_experiment", overwrite)
     if robot is None and builder is None:
         from kinematics import Robot
 
@@ -159,6 +162,7 @@ def run_robot_experiment(
         "seconds": {},
         "finished": False,
     }
+    write_json(out / "config.json", config)  # unfinished, before any result is cut
     builds, curves = out / "builds.csv", out / "curves.csv"
     builds.write_text(",".join(BUILD_COLUMNS) + "\n", encoding="utf-8")
     scenes = out / "built.jsonl"

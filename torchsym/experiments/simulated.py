@@ -141,6 +141,8 @@ def run_experiment(
     seed: int = 0,
     progress: Callable[[str, str, int], None] | None = None,
     workers: int = 1,
+    *,
+    overwrite: bool = False,
 ) -> Path:
     """Run experiment 1 and write ``curves.csv``, ``fig2.png`` and ``config.json`` to ``out``.
 
@@ -152,6 +154,8 @@ def run_experiment(
     it is done, and ``config.json`` records the configuration and the time of each block, so
     an interrupted run keeps what it finished. ``workers`` processes sample each symbol's
     scenes (:func:`~torchsym.symbols.sampling.sample_stages`: the same data for any number).
+    An output folder that holds an earlier run is replaced only with ``overwrite``; until a
+    run ends, its ``config.json`` says ``"finished": false``.
 
     Returns:
         The output folder.
@@ -173,7 +177,7 @@ def run_experiment(
         raise InputDataError(
             f"run_experiment: references ({references}) must be between 1 and bank ({bank})"
         )
-    out = output_folder(out, "run_experiment")
+    out = output_folder(out, "run_experiment", overwrite)
     config: dict[str, Any] = {
         "symbols": list(symbols),
         "strategies": list(strategies),
@@ -189,6 +193,7 @@ def run_experiment(
         "seconds": {},
         "finished": False,
     }
+    write_json(out / "config.json", config)  # unfinished, before any result is cut
     curves = out / "curves.csv"
     with open(curves, "w", encoding="utf-8") as f:
         f.write(",".join(CURVE_COLUMNS) + "\n")
