@@ -287,9 +287,53 @@ class Learner:
             raise InputDataError("Learner.step: the source gave no situation to ask about")
         return self.tell(p, teacher.label(p.situation))
 
-    def run(self, teacher: Teacher, queries: int) -> list[Query]:
-        """Ask ``queries`` questions (one run); returns their records."""
-        return [self.step(teacher) for _ in range(queries)]
+    def run(
+        self, teacher: Teacher, queries: int, stop_when_gain_below: float | None = None
+    ) -> list[Query]:
+        """Ask up to ``queries`` questions (one run); returns their records.
+
+        Args:
+            teacher: Who answers.
+            queries: Questions at most.
+            stop_when_gain_below: Stop, before asking, once the best next question's
+                acquisition value (:attr:`Proposal.score`: for ``global`` the expected
+                information gain in nats) is below this; ``None`` asks all ``queries``.
+        """
+        out: list[Query] = []
+        for _ in range(queries):
+            if stop_when_gain_below is None:
+                out.append(self.step(teacher))
+                continue
+            p = self.ask()
+            if bool((p.score < stop_when_gain_below).all()):
+                self.skip(p)  # not worth the teacher's time: the loop ends here
+                break
+            if p.situation is None:
+                raise InputDataError("Learner.run: the source gave no situation to ask about")
+            out.append(self.tell(p, teacher.label(p.situation)))
+        return out
+
+    def estimated_rate(self) -> Tensor:
+        """The learner's estimate of its own test rate, from its posterior alone.
+
+        The expected accuracy of its predictions over the reference situations:
+        ``mean_r max(p_r, 1 - p_r)`` with ``p_r`` the probability that the symbol holds at
+        reference ``r`` given the answers so far. No test labels are needed: this is the
+        number a teacher can watch to decide when the symbol is good enough.
+
+        Returns:
+            The estimate, ``batch``.
+
+        Raises:
+            NotFittedError: Before the first label.
+            InputDataError: Without references (the source gives none).
+        """
+        if not self._y:
+            raise NotFittedError("Learner.estimated_rate(): no label yet")
+        if self.X_ref is None:
+            raise InputDataError("Learner.estimated_rate(): the learner has no references")
+        p = self.model.predict_proba(self.X_ref)  # batch x K
+        return torch.maximum(p, 1.0 - p).mean(-1)
 
 
 def first_positive(learner: Learner, teacher: Teacher) -> Query:

@@ -245,3 +245,45 @@ def test_global_without_references_fails_at_construction(close_data):
 
     with pytest.raises(InputDataError, match="'global' needs references"):
         Learner(_symbol(), "global", NoReferences(close_data.X_bank), seed=0)
+
+
+# ------------------------------------------------------------------ the stopping rule
+def test_the_estimated_rate_is_the_expected_accuracy_over_the_references(close_data):
+    learner = _single(close_data, "global", seed=3)
+    for _ in range(3):
+        p = learner.ask()
+        learner.tell(p, close_data.y_bank[int(p.index)])
+    est = learner.estimated_rate()
+    p_ref = learner.model.predict_proba(learner.X_ref)
+    brute = torch.tensor([max(float(v), 1.0 - float(v)) for v in p_ref], dtype=est.dtype)
+    torch.testing.assert_close(est, brute.mean())
+    assert 0.5 <= float(est) <= 1.0
+    fresh = Learner(_symbol(), "global", SituationBank(close_data.X_bank, references=25))
+    with pytest.raises(NotFittedError, match="no label yet"):
+        fresh.estimated_rate()
+
+
+def test_run_stops_once_the_best_question_is_not_worth_asking():
+    teacher = OracleTeacher("close")
+    from scenegen.samplers import sample_scenes
+    from torchsym.symbols import situations
+
+    pool = situations(sample_scenes("close", 120, seed=3))
+
+    def make():
+        sym = _symbol()
+        learner = Learner(sym, "global", SituationBank(sym.features(pool), pool, candidates=15))
+        first_positive(learner, teacher)
+        return learner
+
+    everything = make().run(teacher, 4, stop_when_gain_below=0.0)  # every gain is above 0
+    assert len(everything) == 4
+    nothing = make()
+    assert nothing.run(teacher, 4, stop_when_gain_below=10.0) == []  # no question gains 10 nats
+    assert nothing.pending is None and nothing.labels == 1  # the last proposal was let go
+    # the same seeds ask the same questions: it stops at the first one gaining less
+    gains = [float(r.proposal.score) for r in everything]
+    threshold = sorted(gains)[1] + 1e-12
+    stopped = make().run(teacher, 4, stop_when_gain_below=threshold)
+    expected = next(i for i, g in enumerate(gains) if g < threshold)
+    assert [float(r.proposal.score) for r in stopped] == gains[:expected]
