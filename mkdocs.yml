@@ -102,6 +102,7 @@ nav:
   - API reference:
       - reference/index.md
       - torchsym: reference/torchsym.md
+      - torchsym.cli: reference/torchsym.cli.md
       - torchsym.symbols: reference/torchsym.symbols.md
       - torchsym.models: reference/torchsym.models.md
       - torchsym.acquisition: reference/torchsym.acquisition.md

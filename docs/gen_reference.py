@@ -4,7 +4,7 @@
     python docs/gen_reference.py --check   # exit 1 (naming the stale pages) if they differ
 
 One page per subpackage of ``torchsym`` (``torchsym.symbols``, ``torchsym.models``, ...), one
-for ``torchsym`` itself with its top-level modules (``errors``, ``seeds``, ``cli``), and one each
+for ``torchsym`` itself with its top-level modules (``errors``, ``seeds``), and one each
 for ``scenegen``, ``scenegen.samplers`` and ``kinematics``. A page holds one mkdocstrings
 directive ``::: module`` per public module (no ``_`` in its path), each rendering the names of
 the module's ``__all__`` that the module defines; a name it re-exports from another module is

@@ -433,3 +433,28 @@ def test_ctrl_c_in_an_experiment_is_one_line(tmp_path):
     assert p.returncode == 130 and "Traceback" not in err, err
     assert f"kept in {out}" in err.strip().splitlines()[-1]
     assert json.loads((out / "config.json").read_text())["finished"] is False
+
+
+def test_learn_stops_when_no_question_is_worth_asking(tmp_path, capsys):
+    out = tmp_path / "c.pt"
+    assert main(["learn", "close", *SMALL, "-o", str(out), "--stop-when-gain-below", "0"]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("query")]
+    assert len(lines) == 4 and all("gain 0." in x and "estimated rate 0." in x for x in lines[1:])
+    rows = _jsonl(tmp_path / "c.queries.jsonl")
+    assert all(0.5 <= r["asked"]["estimated_rate"] <= 1.0 for r in rows[1:])
+    out2 = tmp_path / "d.pt"
+    assert main(["learn", "close", *SMALL, "-o", str(out2), "--stop-when-gain-below", "5"]) == 0
+    printed = capsys.readouterr().out
+    assert "stopped: no question would gain 5 nats or more" in printed
+    assert [x for x in printed.splitlines() if x.startswith("query")][-1].startswith("query  0/")
+
+
+@pytest.mark.parametrize("bad", ["-1", "nan", "inf", "lots"])
+def test_learn_refuses_a_bad_gain_threshold_naming_it(bad):
+    r = subprocess.run(
+        [sys.executable, "-m", "torchsym.cli", "learn", "close", "--stop-when-gain-below", bad],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2 and "argument --stop-when-gain-below" in r.stderr.splitlines()[-1]

@@ -662,6 +662,10 @@ class TeachingSession:
             logger.info("question %d (%s) taken back", last.question, last.answer)
             return self._current
 
+    def estimated_rate(self) -> float | None:
+        """The learner's estimate of its own test rate (``None`` before its first label)."""
+        return float(self.learner.estimated_rate()) if self.learner.labels else None
+
     def pictures(self, question: Question) -> list[Path]:
         """The question's pictures from the two :data:`VIEWS` (rendered once)."""
         with self._picture_lock:

@@ -82,6 +82,9 @@ def ask(
         )
     if q.build_text is not None:
         print(f"  {q.build_text}", file=out)
+    estimate = session.estimated_rate()
+    if estimate is not None:
+        print(f"  the robot's estimate of its own test rate: {estimate:.3f}", file=out)
     if session.rates:
         print(f"  test classification rate so far: {session.rates[-1][1]:.3f}", file=out)
     if pictures:

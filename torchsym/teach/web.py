@@ -164,6 +164,7 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
         "asked": len(session.records),
         "question": question,
         "rates": [[n, r] for n, r in session.rates],
+        "estimated_rate": session.estimated_rate(),
         "recent": recent,
         "last_answer": None
         if last is None

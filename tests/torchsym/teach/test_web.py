@@ -80,6 +80,7 @@ def test_the_api_serves_the_page_the_question_and_takes_answers(served):
     assert state["ready"] and state["demo"] and q["number"] == 1
     assert re.fullmatch(r"Is on\([a-z]+ \d+, [a-z]+ \d+\) true here\?", q["text"])
     assert 0.0 < q["belief"] < 1.0 and len(state["rates"]) == 1
+    assert 0.5 <= state["estimated_rate"] <= 1.0  # the learner's own estimate, shown beside
     status, ctype, png = _get(url + q["pictures"][0]["url"][1:])
     assert status == 200 and ctype == "image/png" and png.startswith(b"\x89PNG")
     status, body = _post(url + "api/answer", {"question": q["id"], "answer": "yes"})

@@ -6,6 +6,7 @@
                       [-o on.learned.pt] [--force] [--workers 1] [--robot]
                       # also on.learned.queries.jsonl, on.learned.png
                       [--teacher-noise P] [--label-noise EPS|learn]   # a teacher who errs
+                      [--stop-when-gain-below G]   # stop when no question is worth asking
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
                         [--overwrite]
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
@@ -20,10 +21,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import IO, TYPE_CHECKING
+from typing import TYPE_CHECKING
 
 from scenegen.cli import OneLineParser, whole_number
 from torchsym import threads
@@ -31,9 +31,6 @@ from torchsym.threads import COMMAND_THREADS, torch_threads
 
 if TYPE_CHECKING:
     from tqdm import tqdm
-
-    from torchsym.active import Query, Teacher
-    from torchsym.symbols import Symbol
 
 __all__ = ["main"]
 
@@ -95,6 +92,11 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument(
         "--label-noise", type=_noise_option(True), default=None, metavar="EPS|learn",
         help="the flip rate the model assumes, or learn to estimate it (default: P)",
+    )  # fmt: skip
+    lp.add_argument(
+        "--stop-when-gain-below", type=_gain, default=None, metavar="G",
+        help="stop once the best next question would gain less than G; prints the learner's "
+        "estimate of its own test rate after each answer",
     )  # fmt: skip
     _add_threads(lp)
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")
@@ -199,6 +201,17 @@ def _add_threads(parser: argparse.ArgumentParser) -> None:
 _count = whole_number(1)
 
 
+def _gain(text: str) -> float:
+    """An argparse type: an information gain in nats, finite and not negative."""
+    try:
+        g = float(text)
+    except ValueError:
+        g = math.nan
+    if not 0.0 <= g < math.inf:
+        raise argparse.ArgumentTypeError(f"must be a gain in nats >= 0, got {text!r}")
+    return g
+
+
 def _noise_option(learn: bool) -> Callable[[str], float | str]:
     """An argparse type: a flip rate in ``[0, 0.5)`` (or ``learn``), with a one-line error."""
 
@@ -294,244 +307,11 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
     return 0
 
 
-_NAMES = "b box, s ball, c cylinder, t tray, numbered within their scene (b1, b2: its boxes)"
-
-
 def _cmd_learn(a: argparse.Namespace) -> int:
-    """``torchsym learn SYMBOL``: the simulated teacher answers; the outputs beside the symbol."""
-    import time
+    """``torchsym learn SYMBOL`` (:mod:`torchsym.cli.learn`, imported when it runs)."""
+    from torchsym.cli.learn import run_learn
 
-    from torchsym.active import (
-        Learner,
-        NoisyTeacher,
-        OracleTeacher,
-        SituationBank,
-        classification_rate,
-        first_positive,
-        learning_setup,
-    )
-
-    t0 = time.perf_counter()
-    paths = _learn_outputs(a.output or f"{a.symbol}.learned.pt")  # never teach's SYMBOL.pt
-    taken = [p for p in paths if os.path.exists(p)]
-    if taken and not a.force:
-        print(f"torchsym learn: error: {taken[0]} exists (--force replaces it)", file=sys.stderr)
-        return 2
-    folder = os.path.dirname(os.path.abspath(paths[0]))
-    if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
-        print(f"torchsym learn: error: -o {paths[0]}: cannot write in {folder}", file=sys.stderr)
-        return 2
-    pool = 0 if a.robot else a.pool  # the robot builds its queries: no bank to sample
-    bank_and = f"{pool} for the bank and " if pool else ""
-    on = f"{a.workers} processes" if a.workers > 1 else "one process"
-    _stage(f"sampling {a.symbol} situations: {bank_and}{a.test} for the test set ({on})")
-    noise = a.teacher_noise if a.label_noise is None else a.label_noise  # the model's eps
-    with _SamplingBars() as bars:
-        setup = learning_setup(
-            a.symbol, pool, a.test, a.strategy, a.reference, a.seed, workers=a.workers,
-            progress=bars.update, label_noise=noise,
-        )  # fmt: skip
-    symbol, X_test, y_test = setup.symbol, setup.X_test, setup.y_test
-    teacher: Teacher = OracleTeacher(a.symbol)
-    if a.teacher_noise:  # its own generator, seeded: the same flips for the same answers
-        teacher = NoisyTeacher(teacher, a.teacher_noise, seed=a.seed)
-    rate_of = f"test rate: share of the {a.test} test situations it classifies right"
-    log = _QueryLog(
-        a,
-        paths,
-        symbol,
-        lambda: float(classification_rate(symbol.classifier, X_test, y_test)),  # type: ignore[arg-type]
-        getattr(teacher, "flipped", None),
-    )
-    with log:
-        if a.robot:
-            print(f"legend: {_NAMES}; each question is about the scene the robot built; {rate_of}")
-            _learn_with_robot(a, symbol, teacher, log)
-        else:
-            bank = SituationBank(symbol.features(setup.pool), setup.pool, candidates=a.candidates)
-            learner = Learner(symbol, a.strategy, bank, seed=a.seed, reference=setup.reference)
-            print(
-                f"legend: {_NAMES}; scene N: situation N of the {pool} in the bank (0-based); "
-                f"belief: the learner's P(yes) before the answer; {rate_of}"
-            )
-            _stage(
-                "fitting the classifier to a first example (the bank in a seeded order until a yes)"
-            )
-            first = first_positive(learner, teacher)
-            index = int(first.index)
-            head = f"{_atom(a.symbol, first.situation)} in scene {index} (initial example)"
-            log.record(first, head, scene=index)
-            for _ in range(a.queries):
-                rec = learner.step(teacher)
-                log.record(
-                    rec,
-                    f"{_atom(a.symbol, rec.situation)} in scene {int(rec.index)}",
-                    f"  belief {float(rec.proposal.belief):.2f}",
-                    scene=int(rec.index),
-                )
-    eps = symbol.classifier.label_noise if noise == "learn" else None
-    learned = "" if eps is None else f", learned label noise {float(eps):.3f}"
-    print(
-        f"saved {', '.join(paths)}; final test rate {log.rates[-1]:.3f}{learned} "
-        f"({time.perf_counter() - t0:.1f} s)",
-        file=sys.stderr,
-    )
-    return 0
-
-
-def _learn_outputs(out: str) -> tuple[str, str, str]:
-    """The symbol, its queried scenes and its rate curve: ``on.pt``, ``on.queries.jsonl``, ...
-
-    ``-o x`` without ``.pt`` gives ``x``, ``x.queries.jsonl`` and ``x.png``.
-    """
-    stem = out[: -len(".pt")] if out.endswith(".pt") else out
-    return out, f"{stem}.queries.jsonl", f"{stem}.png"
-
-
-def _stage(text: str) -> None:
-    print(text, file=sys.stderr, flush=True)
-
-
-class _SamplingBars:
-    """A tqdm bar on stderr per stage of :func:`~torchsym.active.learning_setup`'s sampling."""
-
-    def __init__(self) -> None:
-        self._bar: tqdm | None = None
-
-    def update(self, stage: str, done: int, total: int) -> None:
-        from tqdm import tqdm
-
-        if done == 0:
-            self.close()
-            what = "the bank" if stage == "bank" else "the test set"
-            self._bar = tqdm(total=total, desc=f"sampling {what}", unit="scene", file=sys.stderr)
-        elif self._bar is not None:
-            self._bar.update(done - self._bar.n)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-
-    def __enter__(self) -> _SamplingBars:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class _QueryLog:
-    """The queries of ``torchsym learn``, each written as it arrives.
-
-    A line on stdout, a JSON line in ``SYMBOL.queries.jsonl`` (the scene in scenegen's format,
-    the question under ``"asked"``), the symbol saved; the rate curve (PNG) when the run ends,
-    however it ends. With a noisy teacher (``flipped``: its record) each answer says whether
-    it was flipped.
-    """
-
-    def __init__(
-        self, a: argparse.Namespace, paths: tuple[str, str, str], symbol: Symbol,
-        rate: Callable[[], float], flipped: list[bool] | None = None,
-    ) -> None:  # fmt: skip
-        self.a, self.paths, self.symbol, self.rate = a, paths, symbol, rate
-        self.flipped = flipped
-        self.rates: list[float] = []
-        self.labels: list[bool] = []
-        self._file: IO[str] | None = None
-
-    def __enter__(self) -> _QueryLog:
-        folder = os.path.dirname(self.paths[1])
-        if folder:
-            os.makedirs(folder, exist_ok=True)
-        self._file = open(self.paths[1], "w", encoding="utf-8")
-        return self
-
-    def record(self, rec: Query, head: str, tail: str = "", **asked: object) -> None:
-        """Print, write and save query ``len(self.rates)`` (0: the initial example)."""
-        q, label, rate = len(self.rates), bool(rec.label), self.rate()
-        self.rates.append(rate)
-        self.labels.append(label)
-        if self.flipped:  # the teacher's last answer is this one
-            asked["flipped"] = self.flipped[-1]
-            tail += " (flipped)" if self.flipped[-1] else ""
-        answer = f" -> {'yes' if label else 'no '}{tail}" if q else ""
-        print(f"query {q:2d}/{self.a.queries}: {head}{answer}  test rate {rate:.3f}", flush=True)
-        situation = rec.situation
-        if situation is None or self._file is None:
-            from torchsym.errors import ProtocolError
-
-            raise ProtocolError("_QueryLog.record: a query without a situation, or outside `with`")
-        d = situation.scene.to_dict()
-        d["query"] = {"symbol": self.a.symbol, "args": list(situation.args)}
-        belief = float(rec.proposal.belief)
-        d["asked"] = {
-            "number": q,
-            "atom": _atom(self.a.symbol, situation),
-            "label": label,
-            "belief": None if math.isnan(belief) else round(belief, 6),  # NaN: before any fit
-            "test_rate": rate,
-            **asked,
-        }
-        self._file.write(json.dumps(d, separators=(", ", ": "), allow_nan=False) + "\n")
-        self._file.flush()
-        self.symbol.save(self.paths[0])  # after every answer: an interrupted run keeps it all
-
-    def __exit__(self, *exc: object) -> None:
-        if self._file is not None:
-            self._file.close()
-        if self.rates:
-            a = self.a
-            from torchsym.experiments.plots import plot_learn_curve
-
-            title = f"{a.symbol}, {a.strategy}, seed {a.seed}"
-            plot_learn_curve(self.paths[2], title, self.rates, self.labels)
-
-
-def _learn_with_robot(
-    a: argparse.Namespace, symbol: Symbol, teacher: Teacher, log: _QueryLog
-) -> None:
-    """``torchsym learn SYMBOL --robot``: the robot builds each query (experiment 2)."""
-    from torchsym.active import Learner, RobotSource, first_positive
-    from torchsym.active.robot import ROBOT_CANDIDATES
-
-    source = RobotSource(
-        a.symbol,
-        symbol.features,
-        candidates=min(a.candidates, ROBOT_CANDIDATES),
-        seed=a.seed,
-        keep_faces=a.keep_faces,
-    )
-    learner = Learner(symbol, a.strategy, source, seed=a.seed)
-    _stage("fitting the classifier to a first example (the robot's start scenes until a yes)")
-    first = first_positive(learner, teacher)
-    log.record(first, f"{source.scene.query.atom()} (initial example, on the table)")  # type: ignore[union-attr]
-    for q in range(1, a.queries + 1):
-        _stage(f"query {q}: choosing and building")
-        rec = learner.step(teacher)
-        b = rec.build
-        if b is None:
-            log.record(rec, _atom(a.symbol, rec.situation))
-            continue
-        extra = f", {b.regrasps} regrasps" if b.regrasps else ""
-        extra += f", {b.left_out} candidates left out" if b.left_out else ""
-        log.record(
-            rec,
-            f"{_atom(a.symbol, b.planned)} built in {b.operations} operations "
-            f"({b.failed_operations} failed{extra}, {b.seconds:.1f} s), "
-            f"feature error {b.feature_error:.3f}"
-            + (f"; first failure: {_clip(b.failures[0], 100)}" if b.failures else ""),
-            operations=b.operations,
-            failed_operations=b.failed_operations,
-            feature_error=b.feature_error,
-            regrasps=b.regrasps,
-            left_out=b.left_out,
-            failures=list(b.failures),
-        )
-
-
-def _clip(text: str, n: int) -> str:
-    """``text`` cut to ``n`` characters, ``...`` marking a cut."""
-    return text if len(text) <= n else text[: n - 3] + "..."
+    return run_learn(a)
 
 
 def _names(
@@ -547,10 +327,6 @@ def _names(
         )
         return None
     return names
-
-
-def _atom(symbol: str, situation: object) -> str:
-    return f"{symbol}({','.join(situation.args)})"  # type: ignore[attr-defined]
 
 
 def _cmd_teach(a: argparse.Namespace) -> int:
