@@ -89,6 +89,10 @@ closed."""
 MAX_CONNECTIONS = 32
 """Connections served at once; more are closed as they arrive."""
 
+_LINGER = 2.0
+_LINGER_BYTES = 1 << 20
+"""How long and how much a refused request's unread body is drained before the close."""
+
 SHUTDOWN_WAIT = 10.0
 """Seconds the server waits at exit for requests still being handled."""
 
@@ -203,6 +207,27 @@ class _Handler(BaseHTTPRequestHandler):
     def _refuse(self, e: RequestRefusedError, close: bool) -> None:
         logger.info("refused %s %s from %s: %s", self.command, self.path, self.client_address[0], e)
         self._json(e.status, {"error": e.reason}, close=close)
+        if close:
+            self._linger()
+
+    def _linger(self) -> None:
+        """Close after a refusal so that the client still reads it (a "lingering close").
+
+        Closing a socket with unread input resets the connection, and the reset can destroy
+        the reply in flight. So: stop writing, then read and drop what the client still
+        sends, for at most :data:`_LINGER` seconds and :data:`_LINGER_BYTES` bytes.
+        """
+        deadline, left = time.monotonic() + _LINGER, _LINGER_BYTES
+        try:
+            self.connection.shutdown(socket.SHUT_WR)
+            self.connection.settimeout(_LINGER)
+            while left > 0 and time.monotonic() < deadline:
+                chunk = self.connection.recv(min(left, 65536))
+                if not chunk:
+                    break
+                left -= len(chunk)
+        except OSError:  # the client is gone, or silent: nothing more to do
+            pass
 
     def do_GET(self) -> None:
         with self.server.busy():

@@ -155,7 +155,7 @@ def _raw_post(server, body: bytes, length: int | None = None, extra: bytes = b""
     ).encode()
     with socket.create_connection((host, port), timeout=10) as s:
         s.sendall(head + body + extra)
-        s.shutdown(socket.SHUT_WR)
+        s.shutdown(socket.SHUT_WR)  # the server drains a refused body: this cannot race
         out = b""
         while chunk := s.recv(65536):
             out += chunk
