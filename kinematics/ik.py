@@ -97,12 +97,13 @@ def dls_ik(
     eye = torch.eye(6, dtype=q.dtype)
     q = q.clone()
     lo, hi = robot.lower[:arm], robot.upper[:arm]
+    settled = False
     for it in range(iterations + 1):
         jac, palm = robot.jacobian_and_pose(q, robot.palm_name)  # one forward pass
         frame = palm @ offset
         pos = target[:, :3, 3] - frame[:, :3, 3]
         err = torch.cat([pos, _rot_error(frame[:, :3, :3], target[:, :3, :3])], -1) * rows
-        if it == iterations:
+        if it == iterations or settled:  # the residual at the last configuration
             break
         jac = jac[:, :, :arm]  # B x 6 x arm
         lever = (frame[:, :3, 3] - palm[:, :3, 3])[:, :, None].expand_as(jac[:, 3:])
@@ -114,10 +115,9 @@ def dls_ik(
         step = step[..., 0]
         scale = (max_step / step.abs().amax(-1, keepdim=True).clamp(min=1e-12)).clamp(max=1.0)
         new = torch.clamp(q[:, :arm] + step * scale, lo, hi)
-        moved = float((new - q[:, :arm]).abs().max()) if len(q) else 0.0
+        # the next steps would move nothing: take the residual and stop
+        settled = not len(q) or float((new - q[:, :arm]).abs().max()) < _SETTLED
         q[:, :arm] = new
-        if moved < _SETTLED:  # the next steps would move nothing: take the residual and stop
-            iterations = it + 1
     return q, err.norm(dim=-1)
 
 

@@ -192,7 +192,8 @@ class TrajectoryValidator:
             for b in index.get(j, ())
         ]
         self._self_pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)  # Q x 2
-        self._self_reach = np.array([p[5] for p in self._prims])[self._self_pairs].sum(-1)  # Q
+        self._prim_radius = np.array([p[5] for p in self._prims])  # N bounding radii
+        self._self_reach = self._prim_radius[self._self_pairs].sum(-1)  # Q
         self._prim_links = np.array([p[0] for p in self._prims], dtype=np.int64)  # N
         self._prim_local = np.stack([p[3] for p in self._prims]).reshape(-1, 4, 4)  # N x 4 x 4
         ex, ey = scene.table.extents
@@ -336,7 +337,7 @@ class TrajectoryValidator:
         Bounding spheres against the obstacles' (heights against the table slab), in the
         order of ``self._obstacles``.
         """
-        r = np.array([p[5] for p in self._prims])  # N
+        r = self._prim_radius
         out = []
         for name in self._obstacles:
             c, rad = self._centres[name]
