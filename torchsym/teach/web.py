@@ -1,14 +1,21 @@
 """The web teacher: a local page that shows the robot's question and takes the answer.
 
 A standard-library server (:class:`http.server.ThreadingHTTPServer`) serves one hand-written
-page (``torchsym/teach/static/teach.html``, shipped with the package: no asset is loaded from the
-internet) and a small JSON API over a :class:`~torchsym.teach.session.TeachingSession`:
+page (``torchsym/teach/static/teach.html``, shipped with the package with the three.js it
+loads: nothing is loaded from the internet) and a small JSON API over a
+:class:`~torchsym.teach.session.TeachingSession`:
 
 - ``GET /`` the page; ``GET /api/state`` the question on screen, what the learner believes
   and why it asks, how the robot built it (robot sessions), the test rate so far (demo
   mode), and at the end the summary;
 - ``GET /api/picture/QUESTION_ID/VIEW`` a PNG of the question's situation from one of the two
   :data:`~torchsym.teach.session.VIEWS` (rendered by :mod:`scenegen.render`);
+- ``GET /api/model/QUESTION_ID.glb`` the situation of the question on screen in 3-D, a GLB
+  (binary glTF) file: one node per object named by its scene name, the arguments glowing
+  (:func:`~torchsym.teach.assets.question_glb`); 404 for a question no longer on screen;
+- ``GET /static/vendor/three/...`` the files of three.js shipped with the package, which
+  the page draws the model with (:func:`~torchsym.teach.assets.static_file`: shipped files
+  only, by exact name; JavaScript as ``text/javascript``);
 - ``POST /api/answer`` with ``{"question": ID, "answer": "yes" | "no" | "skip"}``: 200 with the
   new state, or 409 for a question that is not on screen (not counted);
 - ``POST /api/undo`` with ``{"question": ID}`` (``last_answer.id`` of the state): takes that
@@ -21,7 +28,9 @@ token in the page's HTML): :mod:`torchsym.teach.guard`. Everything else is refus
 (or 400, 411, 413, 415) and a one-line reason. At most :data:`MAX_CONNECTIONS` connections are
 served at once, each timing out after :data:`CONNECTION_TIMEOUT` seconds without traffic. The
 server is the standard library's (a :class:`~http.server.ThreadingHTTPServer` subclass): one
-page and three endpoints on this machine need nothing more, and no dependency is added.
+page, its static files and five endpoints on this machine need nothing more, and no
+dependency is added. Every ``GET`` (the page, the state, the pictures, the model and the
+static files) passes the same ``Host`` check.
 
 The port is bound before the (slower) session is
 built, so a port in use is reported at once; until the session is ready the page says so.
@@ -49,6 +58,7 @@ from importlib import resources
 from typing import Any
 
 from scenegen.scene import Scene
+from torchsym.teach.assets import STATIC_PREFIX, question_glb, static_file
 from torchsym.teach.guard import (
     RequestRefusedError,
     check_host,
@@ -68,6 +78,7 @@ from torchsym.teach.session import (
 
 __all__ = [
     "CONNECTION_TIMEOUT",
+    "GLB_TYPE",
     "MAX_CONNECTIONS",
     "SHUTDOWN_WAIT",
     "TeachingServer",
@@ -79,6 +90,9 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 _PICTURE = re.compile(r"^/api/picture/(q\d+-\d+)/([a-z]+)$")
+_MODEL = re.compile(r"^/api/model/(q\d+-\d+)\.glb$")
+GLB_TYPE = "model/gltf-binary"
+"""Content type of ``/api/model/QUESTION_ID.glb`` (the glTF binary's registered type)."""
 _TOKEN_SLOT = b"__TORCHSYM_TOKEN__"
 """Where the page's HTML holds the server's token (a ``<meta>`` tag its script reads)."""
 
@@ -149,6 +163,7 @@ def session_state(session: TeachingSession | None, status: str = "") -> dict[str
             "pictures": [
                 {"view": name, "url": f"/api/picture/{q.id}/{name}"} for name, _, _ in VIEWS
             ],
+            "model": f"/api/model/{q.id}.glb",
         }
     last = session.records[-1] if session.records else None
     recent = []
@@ -257,6 +272,10 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(HTTPStatus.OK, session_state(session, self.server.status))
         elif (m := _PICTURE.match(path)) is not None and session is not None:
             self._picture(session, m.group(1), m.group(2))
+        elif (m := _MODEL.match(path)) is not None and session is not None:
+            self._model(session, m.group(1))
+        elif path.startswith(STATIC_PREFIX) and (found := static_file(path)) is not None:
+            self._send(HTTPStatus.OK, found[0], found[1], cache=True)
         else:
             self._json(HTTPStatus.NOT_FOUND, {"error": f"no such page: {path}"})
 
@@ -275,6 +294,13 @@ class _Handler(BaseHTTPRequestHandler):
                 self._json(HTTPStatus.NOT_FOUND, {"error": f"no picture of {qid}"})
                 return
         self._send(HTTPStatus.OK, path.read_bytes(), "image/png", cache=True)
+
+    def _model(self, session: TeachingSession, qid: str) -> None:
+        q = session.current_question()
+        if q is None or q.id != qid:
+            self._json(HTTPStatus.NOT_FOUND, {"error": f"question {qid} is not on screen"})
+            return
+        self._send(HTTPStatus.OK, self.server.model(q.id, lambda: question_glb(q)), GLB_TYPE)
 
     def _post(self, n: int) -> None:
         session = self.server.session
@@ -343,6 +369,8 @@ class TeachingServer(ThreadingHTTPServer):
         self._requests = 0  # being handled now
         self._idle = threading.Condition()
         self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+        self._model: tuple[str, bytes] | None = None  # the GLB of the question on screen
+        self._model_lock = threading.Lock()
         if ":" in host:  # an IPv6 address
             self.address_family = socket.AF_INET6
         try:
@@ -408,6 +436,13 @@ class TeachingServer(ThreadingHTTPServer):
         """
         with self._idle:
             return self._idle.wait_for(lambda: self._requests == 0, timeout)
+
+    def model(self, qid: str, make: Callable[[], bytes]) -> bytes:
+        """The GLB of question ``qid``: made by ``make`` once, kept for the question on screen."""
+        with self._model_lock:
+            if self._model is None or self._model[0] != qid:
+                self._model = (qid, make())
+            return self._model[1]
 
     def attach(self, session: TeachingSession) -> None:
         """Serve this session from now on."""
