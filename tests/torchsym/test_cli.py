@@ -411,7 +411,7 @@ def test_a_killed_experiment_leaves_a_folder_that_says_it_is_unfinished(tmp_path
     def killed(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(simulated, "symbol_data", killed)
+    monkeypatch.setattr(simulated, "batched_runs", killed)
     out = tmp_path / "out"
     args = ["experiment", "-o", str(out), "--symbols", "close", "--runs", "2", "--queries", "2"]
     assert main([*args, "--test", "100", "--bank", "100", "--candidates", "20"]) == 130

@@ -8,11 +8,13 @@
                       [--teacher-noise P] [--label-noise EPS|learn]   # a teacher who errs
                       [--stop-when-gain-below G]   # stop when no question is worth asking
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
-                        [--overwrite]
+                        [--overwrite | --resume] [--block-runs N]
+                        [--executor local [--workers N] | --executor ray [--address auto]]
     torchsym state scenes.jsonl [--index I] [--symbols on,close]   # the oracles' symbolic state
     torchsym calibrate close [-n 400] [--seed 777]   # a symbol's kernel hyperparameters
     torchsym teach on [--teacher web|terminal] [--queries 20] [--session FILE] [--resume]
     torchsym cleanup [--groundings active,random,oracle] [--queries 10,20] [--runs 30] -o DIR
+                     [--overwrite | --resume] [--executor local|ray] [--workers N]
     torchsym --version
 """
 
@@ -23,14 +25,10 @@ import json
 import math
 import sys
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
 
 from scenegen.cli import OneLineParser, whole_number
 from torchsym import threads
 from torchsym.threads import COMMAND_THREADS, torch_threads
-
-if TYPE_CHECKING:
-    from tqdm import tqdm
 
 __all__ = ["main"]
 
@@ -38,6 +36,7 @@ __all__ = ["main"]
 def _parser() -> argparse.ArgumentParser:
     from torchsym import __version__
     from torchsym.acquisition import STRATEGIES
+    from torchsym.cli.experiments import add_executor_options
     from torchsym.seeds import CALIBRATION_SEED
     from torchsym.symbols.registry import SYMBOLS
 
@@ -124,12 +123,14 @@ def _parser() -> argparse.ArgumentParser:
     ep.add_argument("-o", "--output", required=True, help="output folder")
     ep.add_argument("--overwrite", action="store_true", help="replace an earlier run there")
     ep.add_argument(
-        "--workers",
+        "--block-runs",
         type=_count,
-        default=1,
-        help="processes that sample each symbol's situations (experiment 1; worth it where "
-        "cores are idle); any number samples the same ones",
+        default=None,
+        metavar="N",
+        help="experiment 1: runs per unit, one batched learner each (default: all runs; "
+        "the numbers depend on it, not on the executor)",
     )
+    add_executor_options(ep, "units")
     _add_threads(ep)
     cp = sub.add_parser("calibrate", help="a symbol's kernel hyperparameters, by type-II ML")
     cp.add_argument("symbol", choices=symbols)
@@ -174,6 +175,7 @@ def _parser() -> argparse.ArgumentParser:
     kp.add_argument("--discount", type=float, default=0.95, help="of reward and planner")
     kp.add_argument("-o", "--output", required=True, help="output folder")
     kp.add_argument("--overwrite", action="store_true", help="replace an earlier run there")
+    add_executor_options(kp, "runs")
     _add_threads(kp)
     return p
 
@@ -230,71 +232,16 @@ def _noise_option(learn: bool) -> Callable[[str], float | str]:
 
 
 def _cmd_experiment(a: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    """``torchsym experiment``: experiment 1, or 2 with ``--robot`` (in ``cli.experiments``)."""
     from torchsym.acquisition import STRATEGIES
-    from torchsym.active.robot import ROBOT_CANDIDATES
-    from torchsym.experiments import run_experiment, run_robot_experiment
+    from torchsym.cli.experiments import run_experiment
     from torchsym.symbols.registry import oracle_symbols
 
-    names = a.symbols or "upright,on,close"
-    symbols = _names(names, oracle_symbols(), "--symbols")
+    symbols = _names(a.symbols or "upright,on,close", oracle_symbols(), "--symbols")
     strategies = _names(a.strategies, list(STRATEGIES), "--strategies")
     if symbols is None or strategies is None:
         return 2
-    bars: list[tqdm] = []  # made at the first query, after the arguments are checked
-
-    def progress(sym: str, strat: str, q: int) -> None:
-        if not bars:
-            # the robot's runs go one after the other; experiment 1 batches them
-            runs = (a.runs or 3) if a.robot else 1
-            total = len(symbols) * len(strategies) * a.queries * runs
-            bars.append(tqdm(total=total, unit="query", file=sys.stderr))
-        bars[0].set_description(f"{sym}/{strat}")
-        bars[0].update(1)
-
-    try:
-        if a.robot:
-            out = run_robot_experiment(
-                a.output,
-                symbols,
-                strategies,
-                a.runs or 3,
-                a.queries,
-                a.test,
-                a.candidates or ROBOT_CANDIDATES,
-                a.seed,
-                progress=progress,
-                keep_faces=a.keep_faces,
-                overwrite=a.overwrite,
-            )
-            files = ("builds.csv", "built.jsonl", "curves.csv", "fig3.png", "config.json")
-        else:
-            out = run_experiment(
-                a.output,
-                symbols,
-                strategies,
-                a.runs or 1000,
-                a.queries,
-                a.test,
-                a.bank,
-                a.candidates or 100,
-                a.references,
-                a.seed,
-                progress,
-                a.workers,
-                overwrite=a.overwrite,
-            )
-            files = ("curves.csv", "fig2.png", "config.json")
-    except KeyboardInterrupt:
-        done, total = (bars[0].n, bars[0].total) if bars else (0, "?")
-        print(f"\ninterrupted; {done} of {total} queries done, kept in {a.output}", file=sys.stderr)
-        return 130
-    finally:
-        for bar in bars:
-            bar.close()
-    print(f"wrote {', '.join(str(out / f) for f in files)}", file=sys.stderr)
-    return 0
+    return run_experiment(a, symbols, strategies)
 
 
 def _cmd_calibrate(a: argparse.Namespace) -> int:
@@ -376,10 +323,9 @@ def _cmd_state(a: argparse.Namespace) -> int:
 
 
 def _cmd_cleanup(a: argparse.Namespace) -> int:
-    """``torchsym cleanup``: experiment 3 (``torchsym.experiments.cleanup``)."""
-    from tqdm import tqdm
-
-    from torchsym.experiments.cleanup import GROUNDING_STRATEGY, GROUNDINGS, run_cleanup_experiment
+    """``torchsym cleanup``: experiment 3 (``torchsym.cli.experiments``)."""
+    from torchsym.cli.experiments import run_cleanup
+    from torchsym.experiments.cleanup import GROUNDINGS
 
     groundings = _names(a.groundings, list(GROUNDINGS), "--groundings")
     if groundings is None:
@@ -395,40 +341,7 @@ def _cmd_cleanup(a: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    learned = len({g for g in groundings if g in GROUNDING_STRATEGY}) * len(set(queries))
-    per_run = learned + ("oracle" in groundings)
-    bars: list[tqdm] = []  # made at the first action, after the arguments are checked
-
-    def progress(g: str, q: int, r: int, t: int) -> None:
-        if not bars:
-            bars.append(tqdm(total=a.runs * per_run * a.actions, unit="action", file=sys.stderr))
-        bars[0].set_description(f"run {r} {g}{f'/{q}' if q else ''}")
-        bars[0].update(1)
-
-    try:
-        out = run_cleanup_experiment(
-            a.output,
-            groundings,
-            queries,
-            a.runs,
-            a.actions,
-            a.seed,
-            transitions=a.transitions,
-            episode=a.episode,
-            pool=a.pool,
-            candidates=a.candidates,
-            discount=a.discount,
-            horizon=a.horizon,
-            samples=a.samples,
-            progress=progress,
-            overwrite=a.overwrite,
-        )
-    finally:
-        for bar in bars:
-            bar.close()
-    files = ("rewards.csv", "fig5.png", "runs.csv", "settings.csv", "config.json", "rules/")
-    print(f"wrote {', '.join(str(out / f) for f in files)}", file=sys.stderr)
-    return 0
+    return run_cleanup(a, groundings, queries)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -25,20 +25,23 @@ Each run ``r``:
 The ``optimal`` curve is that of :func:`torchsym.cleanup.optimal.optimal_actions` on the run's table
 (every action succeeding as intended), :func:`torchsym.cleanup.optimal.optimal_curve`.
 
-Outputs in ``DIR``: ``runs.csv`` (:data:`RUN_COLUMNS`, one row per action, appended as it
-happens), ``settings.csv`` (:data:`SETTING_COLUMNS`, one row per grounding and run: how well
-``inside`` was learned, how many rules, timing), ``rewards.csv`` (:data:`REWARD_COLUMNS`,
-mean and std over runs per step, rewritten after every run), the rules, ``config.json`` and
-``fig5.png`` (:func:`plot_fig5`). ``optimal`` and ``oracle`` rows have ``queries`` 0. Step 0
+Each run is a unit (:func:`experiment3_unit`, :mod:`torchsym.experiments.sweep`), journaled in
+``DIR/units.jsonl`` as it finishes; the outputs are written from the runs in their order:
+``runs.csv`` (:data:`RUN_COLUMNS`, one row per action), ``settings.csv``
+(:data:`SETTING_COLUMNS`, one row per grounding and run: how well ``inside`` was learned, how
+many rules), ``timings.csv`` (:data:`TIMING_COLUMNS`), ``rewards.csv`` (:data:`REWARD_COLUMNS`,
+mean and std over the runs in so far, per step), the rules, ``config.json`` and ``fig5.png``
+(:func:`plot_fig5`). ``optimal`` and ``oracle`` rows have ``queries`` 0. Step 0
 is before the first action (reward 0).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -57,8 +60,10 @@ from torchsym.cleanup import (
     optimal_curve,
     perceive,
 )
-from torchsym.experiments.output import output_folder, write_json
+from torchsym.experiments.executors import Executor, LocalExecutor
 from torchsym.experiments.plots import plot_fig5
+from torchsym.experiments.sweep import SweepProgress, prepare_folder, run_units
+from torchsym.experiments.units import Unit
 from torchsym.relational.atoms import Atom, Transition
 from torchsym.symbols.features import Situation
 from torchsym.symbols.symbol import Symbol
@@ -70,7 +75,9 @@ __all__ = [
     "REWARD_COLUMNS",
     "RUN_COLUMNS",
     "SETTING_COLUMNS",
+    "TIMING_COLUMNS",
     "Step",
+    "experiment3_unit",
     "explore",
     "learn_inside",
     "plot_fig5",
@@ -98,12 +105,13 @@ SETTING_COLUMNS = (
     "inside_errors",
     "inside_pairs",
     "rules",
-    "seconds_rules",
-    "seconds_acting",
 )
 """The columns of ``settings.csv``: how ``inside`` was perceived on the explored states
-(accuracy against the oracle over every (object, tray) pair), the number of learned rules and
-the time of rule learning and of acting."""
+(accuracy against the oracle over every (object, tray) pair) and the number of learned rules."""
+
+TIMING_COLUMNS = ("grounding", "queries", "run", "seconds_rules", "seconds_acting")
+"""The columns of ``timings.csv``: per grounding and run, the seconds of rule learning and of
+acting (apart from ``settings.csv``, which is the same for any executor and machine)."""
 
 EXPLORE_ANY = 0.2
 """Probability that the random explorer tries any ground action (often an invalid one)."""
@@ -249,10 +257,17 @@ def run_cleanup_experiment(
     noise: CleanupNoise | None = None,
     rule_options: dict[str, Any] | None = None,
     planner_options: dict[str, Any] | None = None,
-    progress: Callable[[str, int, int, int], None] | None = None,
+    progress: Callable[[SweepProgress], None] | None = None,
+    executor: Executor | None = None,
+    resume: bool = False,
     overwrite: bool = False,
 ) -> Path:
     """Run experiment 3 and write its outputs (see the module docstring) to ``out``.
+
+    Each run is a unit (:func:`experiment3_unit`), run by ``executor`` and journaled in
+    ``units.jsonl`` as it finishes; the outputs are written in the runs' order, the same bytes
+    for any executor and after any number of resumes. The seconds of rule learning and of
+    acting, which no two runs share, are in ``timings.csv`` (:data:`TIMING_COLUMNS`).
 
     Args:
         out: Output folder (made if missing).
@@ -269,18 +284,24 @@ def run_cleanup_experiment(
         discount: ``gamma`` of the real reward and of the planner.
         horizon: The planner's horizon.
         samples: The planner's sampled action sequences.
-        overwrite: Replace an earlier run in ``out`` (refused otherwise).
         noise: The world's noise (default :class:`~torchsym.cleanup.world.CleanupNoise`).
-        rule_options: More keyword arguments of ``learn_rules`` (``alpha``, ``p_min``...).
-        planner_options: More keyword arguments of ``PRADA`` (``noise_softener``...).
-        progress: Called with ``(grounding, queries, run, step)`` after every action.
+        rule_options: More keyword arguments of ``learn_rules`` (``alpha``, ``p_min``...),
+            JSON values.
+        planner_options: More keyword arguments of ``PRADA`` (``noise_softener``...), JSON
+            values.
+        progress: Told where the runs stand after every change.
+        executor: Runs the units (default: one after the other in this process).
+        resume: Continue the run in ``out``: only the runs its journal lacks are run.
+        overwrite: Replace an earlier run in ``out`` (refused otherwise).
 
     Returns:
         The output folder.
 
     Raises:
-        ValueError: For unknown groundings, bad sizes, an output path that is a file, or a
+        ValueError: For unknown groundings, bad sizes, options that are not JSON, an output
+            path that is a file, a folder that is not this experiment's to resume, or a
             missing rule learner or planner; checked before any work.
+        UnitsFailedError: When some runs failed after their retries (the others are kept).
     """
     sizes = {
         "runs": runs,
@@ -293,15 +314,11 @@ def run_cleanup_experiment(
         "samples": samples,
     }
     gs, qs = _check(groundings, queries, sizes, discount)
-    learn_rules, PRADA, AtomCountReward = _relational()
-    out = output_folder(out, "run_cleanup_experiment", overwrite)
-    (out / "rules").mkdir(exist_ok=True)
+    _relational()
     noise = noise if noise is not None else CleanupNoise()
-    settings = [(g, q) for g in gs for q in (qs if g in GROUNDING_STRATEGY else [0])]
-    config: dict[str, Any] = {
+    shared: dict[str, Any] = {
         "groundings": gs,
         "queries": qs,
-        "runs": runs,
         "actions": actions,
         "seed": seed,
         "transitions": transitions,
@@ -311,114 +328,160 @@ def run_cleanup_experiment(
         "discount": discount,
         "horizon": horizon,
         "samples": samples,
-        "strategies": {g: GROUNDING_STRATEGY[g] for g in gs if g in GROUNDING_STRATEGY},
-        "explore_any": EXPLORE_ANY,
         "noise": dataclasses.asdict(noise),
         "rule_options": dict(rule_options or {}),
         "planner_options": dict(planner_options or {}),
-        "threads": torch.get_num_threads(),
-        "runs_done": 0,
-        "seconds": {},
-        "finished": False,
     }
-    write_json(out / "config.json", config)  # unfinished, before any result is cut
-    runs_csv, settings_csv = out / "runs.csv", out / "settings.csv"
-    runs_csv.write_text(",".join(RUN_COLUMNS) + "\n", encoding="utf-8")
-    settings_csv.write_text(",".join(SETTING_COLUMNS) + "\n", encoding="utf-8")
-    curves: dict[tuple[str, int], list[list[float]]] = {s: [] for s in settings}
-    curves[("optimal", 0)] = []
-    write_json(out / "config.json", config)
-    t_all = time.perf_counter()
-    secs: dict[str, float] = {}
-    for r in range(runs):
-        t0 = time.perf_counter()
-        table = sample_scene("cleanup", scene_rng(seed, "cleanup/act", r))
-        # 1. the symbols
-        symbols: dict[tuple[str, int], str | Symbol] = {("oracle", 0): "oracle"}
-        learned = [g for g in gs if g in GROUNDING_STRATEGY]
-        if learned:
-            bank = [
-                Situation(s, tuple(s.query.args))  # type: ignore[union-attr]
-                for s in (
-                    sample_scene("inside", scene_rng(seed, f"inside/run{r}", i))
-                    for i in range(pool)
-                )
-            ]
-            for g in learned:
-                for q, sym in learn_inside(
-                    GROUNDING_STRATEGY[g], qs, bank, candidates, seed + r
-                ).items():
-                    symbols[(g, q)] = sym
-        secs["symbols"] = secs.get("symbols", 0.0) + time.perf_counter() - t0
-        # 2. one true trajectory, perceived through every grounding
-        t0 = time.perf_counter()
-        rng = np.random.default_rng([seed, r, 1])
-        steps: list[Step] = []
-        e = 0
-        while len(steps) < transitions:
-            scene = sample_scene("cleanup", scene_rng(seed, "cleanup/explore", r * 100_000 + e))
-            world = CleanupWorld(scene, np.random.default_rng([seed, r, 2, e]), noise)
-            steps += explore(world, min(episode, transitions - len(steps)), rng)
-            e += 1
-        secs["explore"] = secs.get("explore", 0.0) + time.perf_counter() - t0
-        # 3-4. rules and acting per grounding
-        for g, q in settings:
-            grounding = symbols[(g, q)]
-            t0 = time.perf_counter()
-            data, accuracy, errors, pairs = _perceived(steps, grounding)
-            rules = learn_rules(data, seed=seed + r, **(rule_options or {}))
-            (out / "rules" / f"{g}-{q}-run{r}.txt").write_text(rules.text(), encoding="utf-8")
-            t_rules = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            world = CleanupWorld(table, np.random.default_rng([seed, r, 3]), noise)
-            planner = PRADA(
-                rules,
-                AtomCountReward(goal_atoms(world)),
-                horizon=horizon,
-                samples=samples,
-                discount=discount,
-                seed=seed + r,
-                **(planner_options or {}),
-            )
-            counts = [objects_in_place(world)]
-            acts: list[str] = []
-            for t in range(1, actions + 1):
-                belief = world.observe(grounding)[1]
-                a = planner.plan(belief, objects=world.names, actions=world.actions())
-                world.step(a)
-                counts.append(objects_in_place(world))
-                acts.append(str(a))
-                if progress is not None:
-                    progress(g, q, r, t)
-            t_act = time.perf_counter() - t0
-            curve = cumulative_rewards(counts, discount)
-            curves[(g, q)].append(curve)
-            _append_run(runs_csv, g, q, r, acts, counts, curve)
-            with open(settings_csv, "a", encoding="utf-8") as f:
-                f.write(
-                    f"{g},{q},{r},{accuracy:.6f},{errors},{pairs},{len(rules)},"
-                    f"{t_rules:.3f},{t_act:.3f}\n"
-                )
-            secs[f"{g}-{q}/rules"] = secs.get(f"{g}-{q}/rules", 0.0) + t_rules
-            secs[f"{g}-{q}/acting"] = secs.get(f"{g}-{q}/acting", 0.0) + t_act
-        # the optimal behaviour on the same table
-        plan = optimal_actions(table)
-        m = len(plan) // 2
-        curve = optimal_curve(m, actions, discount)
-        curves[("optimal", 0)].append(curve)
-        counts = [objects_in_place(table)]
-        for t in range(1, actions + 1):
-            counts.append(counts[0] + min(t // 2, m))
-        _append_run(runs_csv, "optimal", 0, r, [str(a) for a in plan[:actions]], counts, curve)
-        _write_rewards(out / "rewards.csv", curves)
-        config["runs_done"] = r + 1
-        config["seconds"] = {k: round(v, 2) for k, v in secs.items()}
-        config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
-        write_json(out / "config.json", config)
-    config["finished"] = True
-    write_json(out / "config.json", config)
-    plot_fig5(out / "rewards.csv", out / "fig5.png")
+    try:
+        json.dumps(shared, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"run_cleanup_experiment: options must be JSON values ({e})") from None
+    executor = LocalExecutor() if executor is None else executor
+    config: dict[str, Any] = {
+        **shared,
+        "runs": runs,
+        "strategies": {g: GROUNDING_STRATEGY[g] for g in gs if g in GROUNDING_STRATEGY},
+        "explore_any": EXPLORE_ANY,
+        "threads": torch.get_num_threads(),
+        "executor": executor.name,
+    }
+    units = [Unit(key=f"run{r}", params={**shared, "run": r}) for r in range(runs)]
+    out = prepare_folder(out, "run_cleanup_experiment", config, resume=resume, overwrite=overwrite)
+    run_units(out, config, units, experiment3_unit, _Rewards(out, gs, qs), executor, progress)
     return out
+
+
+def experiment3_unit(params: Mapping[str, Any]) -> dict[str, Any]:
+    """One unit of experiment 3: run ``run`` of every grounding on its table.
+
+    Args:
+        params: ``run`` and the parameters of :func:`run_cleanup_experiment` (``noise`` as a
+            dict of :class:`~torchsym.cleanup.world.CleanupNoise`).
+
+    Returns:
+        ``runs`` (its ``runs.csv`` lines), ``settings`` (its ``settings.csv`` lines),
+        ``timings`` (its ``timings.csv`` lines), ``rules`` (file name -> text) and
+        ``curves`` (``GROUNDING/QUERIES`` -> discounted cumulative reward per step).
+    """
+    learn_rules, PRADA, AtomCountReward = _relational()
+    p = params
+    r, seed, gs, qs, actions = p["run"], p["seed"], p["groundings"], p["queries"], p["actions"]
+    noise = CleanupNoise(**p["noise"])
+    settings = [(g, q) for g in gs for q in (qs if g in GROUNDING_STRATEGY else [0])]
+    table = sample_scene("cleanup", scene_rng(seed, "cleanup/act", r))
+    # 1. the symbols
+    symbols: dict[tuple[str, int], str | Symbol] = {("oracle", 0): "oracle"}
+    learned = [g for g in gs if g in GROUNDING_STRATEGY]
+    if learned:
+        bank = [
+            Situation(s, tuple(s.query.args))  # type: ignore[union-attr]
+            for s in (
+                sample_scene("inside", scene_rng(seed, f"inside/run{r}", i))
+                for i in range(p["pool"])
+            )
+        ]
+        for g in learned:
+            for q, sym in learn_inside(
+                GROUNDING_STRATEGY[g], qs, bank, p["candidates"], seed + r
+            ).items():
+                symbols[(g, q)] = sym
+    # 2. one true trajectory, perceived through every grounding
+    rng = np.random.default_rng([seed, r, 1])
+    steps: list[Step] = []
+    e = 0
+    while len(steps) < p["transitions"]:
+        scene = sample_scene("cleanup", scene_rng(seed, "cleanup/explore", r * 100_000 + e))
+        world = CleanupWorld(scene, np.random.default_rng([seed, r, 2, e]), noise)
+        steps += explore(world, min(p["episode"], p["transitions"] - len(steps)), rng)
+        e += 1
+    # 3-4. rules and acting per grounding
+    runs, rows, timings, rules_text = [], [], [], {}
+    curves: dict[str, list[float]] = {}
+    for g, q in settings:
+        grounding = symbols[(g, q)]
+        t0 = time.perf_counter()
+        data, accuracy, errors, pairs = _perceived(steps, grounding)
+        rules = learn_rules(data, seed=seed + r, **p["rule_options"])
+        rules_text[f"{g}-{q}-run{r}.txt"] = rules.text()
+        t_rules = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        world = CleanupWorld(table, np.random.default_rng([seed, r, 3]), noise)
+        planner = PRADA(
+            rules,
+            AtomCountReward(goal_atoms(world)),
+            horizon=p["horizon"],
+            samples=p["samples"],
+            discount=p["discount"],
+            seed=seed + r,
+            **p["planner_options"],
+        )
+        counts = [objects_in_place(world)]
+        acts: list[str] = []
+        for _ in range(actions):
+            belief = world.observe(grounding)[1]
+            a = planner.plan(belief, objects=world.names, actions=world.actions())
+            world.step(a)
+            counts.append(objects_in_place(world))
+            acts.append(str(a))
+        t_act = time.perf_counter() - t0
+        curve = cumulative_rewards(counts, p["discount"])
+        curves[f"{g}/{q}"] = list(curve)
+        runs += _run_lines(g, q, r, acts, counts, curve)
+        rows.append(f"{g},{q},{r},{accuracy:.6f},{errors},{pairs},{len(rules)}\n")
+        timings.append(f"{g},{q},{r},{t_rules:.3f},{t_act:.3f}\n")
+    # the optimal behaviour on the same table
+    plan = optimal_actions(table)
+    m = len(plan) // 2
+    curve = optimal_curve(m, actions, p["discount"])
+    curves["optimal/0"] = list(curve)
+    counts = [objects_in_place(table)]
+    for t in range(1, actions + 1):
+        counts.append(counts[0] + min(t // 2, m))
+    runs += _run_lines("optimal", 0, r, [str(a) for a in plan[:actions]], counts, curve)
+    return {
+        "runs": runs,
+        "settings": rows,
+        "timings": timings,
+        "rules": rules_text,
+        "curves": curves,
+    }
+
+
+class _Rewards:
+    """Experiment 3's outputs, written in the runs' order."""
+
+    def __init__(self, out: Path, groundings: Sequence[str], queries: Sequence[int]) -> None:
+        self.out = out
+        self.settings = [
+            f"{g}/{q}" for g in groundings for q in (queries if g in GROUNDING_STRATEGY else [0])
+        ]
+        self.curves: dict[str, list[list[float]]] = {}
+
+    def start(self) -> None:
+        o = self.out
+        (o / "rules").mkdir(exist_ok=True)
+        (o / "runs.csv").write_text(",".join(RUN_COLUMNS) + "\n", encoding="utf-8")
+        (o / "settings.csv").write_text(",".join(SETTING_COLUMNS) + "\n", encoding="utf-8")
+        (o / "timings.csv").write_text(",".join(TIMING_COLUMNS) + "\n", encoding="utf-8")
+        self.curves = {s: [] for s in [*self.settings, "optimal/0"]}
+
+    def add(self, unit: Unit, payload: Mapping[str, Any]) -> None:
+        o = self.out
+        for name, key in (
+            ("runs.csv", "runs"),
+            ("settings.csv", "settings"),
+            ("timings.csv", "timings"),
+        ):
+            with open(o / name, "a", encoding="utf-8") as f:
+                f.writelines(payload[key])
+        for name, text in payload["rules"].items():
+            (o / "rules" / name).write_text(text, encoding="utf-8")
+        for s in self.curves:
+            self.curves[s].append(payload["curves"][s])
+        _write_rewards(o / "rewards.csv", self.curves)
+
+    def finish(self) -> None:
+        plot_fig5(self.out / "rewards.csv", self.out / "fig5.png")
 
 
 def _perceived(
@@ -452,27 +515,29 @@ def _perceived(
     return data, 1.0 - errors / max(pairs, 1), errors, pairs
 
 
-def _append_run(
-    path: Path,
+def _run_lines(
     grounding: str,
     queries: int,
     run: int,
     acts: Sequence[str],
     counts: Sequence[int],
     curve: Sequence[float],
-) -> None:
-    with open(path, "a", encoding="utf-8") as f:
-        for t in range(1, len(counts)):
-            a = acts[t - 1] if t - 1 < len(acts) else ""
-            f.write(
-                f"{grounding},{queries},{run},{t},{a},{counts[t]},"
-                f"{counts[t] - counts[t - 1]},{curve[t]:.6f}\n"
-            )
+) -> list[str]:
+    """A run's ``runs.csv`` lines: per action, the objects in place, its reward, the return."""
+    lines = []
+    for t in range(1, len(counts)):
+        a = acts[t - 1] if t - 1 < len(acts) else ""
+        lines.append(
+            f"{grounding},{queries},{run},{t},{a},{counts[t]},"
+            f"{counts[t] - counts[t - 1]},{curve[t]:.6f}\n"
+        )
+    return lines
 
 
-def _write_rewards(path: Path, curves: dict[tuple[str, int], list[list[float]]]) -> None:
+def _write_rewards(path: Path, curves: dict[str, list[list[float]]]) -> None:
     lines = [",".join(REWARD_COLUMNS)]
-    for (g, q), runs in curves.items():
+    for setting, runs in curves.items():
+        g, q = setting.split("/")
         if not runs:
             continue
         c = torch.tensor(runs, dtype=torch.float64)  # R x (T + 1)

@@ -9,12 +9,13 @@ oracle labels each built scene and the learner learns the sensed features.
 from __future__ import annotations
 
 import dataclasses
-import time
-from collections.abc import Callable, Sequence
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import torch
+from torch import Tensor
 
 from scenegen.io import dumps_scene
 from torchsym.acquisition import STRATEGIES, Strategy, check_strategy
@@ -28,8 +29,11 @@ from torchsym.active import (
 )
 from torchsym.active.robot import ROBOT_CANDIDATES
 from torchsym.errors import InputDataError, TorchsymError, UnknownSymbolError
-from torchsym.experiments.output import CURVE_COLUMNS, append_curves, output_folder, write_json
+from torchsym.experiments.executors import Executor, LocalExecutor
+from torchsym.experiments.output import CURVE_COLUMNS, append_curves
 from torchsym.experiments.plots import plot_fig3
+from torchsym.experiments.sweep import SweepProgress, prepare_folder, run_units
+from torchsym.experiments.units import Unit, UnitFunction
 from torchsym.seeds import TEST_SEED_OFFSET
 from torchsym.symbols.data import labelled
 from torchsym.symbols.registry import symbol_spec
@@ -37,7 +41,13 @@ from torchsym.symbols.registry import symbol_spec
 if TYPE_CHECKING:
     from kinematics import Robot
 
-__all__ = ["BUILD_COLUMNS", "ROBOT_SYMBOLS", "run_robot_experiment"]
+__all__ = [
+    "BUILD_COLUMNS",
+    "ROBOT_SYMBOLS",
+    "TIMING_COLUMNS",
+    "experiment2_unit",
+    "run_robot_experiment",
+]
 
 ROBOT_SYMBOLS = ("upright", "on", "close")
 """The symbols of experiment 2 by default (``torchsym experiment --robot``)."""
@@ -52,12 +62,16 @@ BUILD_COLUMNS = (
     "feature_error",
     "operations",
     "failed_operations",
-    "seconds",
     "regrasps",
     "left_out",
     "failures",
 )
-"""The columns of experiment 2's ``builds.csv``: one row per built query."""
+"""The columns of experiment 2's ``builds.csv``: one row per built query (the same for any
+executor and machine: the builds' seconds are in ``timings.csv``)."""
+
+TIMING_COLUMNS = ("symbol", "strategy", "run", "query", "seconds")
+"""The columns of experiment 2's ``timings.csv``: each build's seconds of planning and
+building."""
 
 
 def _csv_text(text: str) -> str:
@@ -65,23 +79,135 @@ def _csv_text(text: str) -> str:
     return '"' + text.replace("\n", " ").replace('"', '""') + '"'
 
 
-def _append_scenes(
-    path: Path, rec: Query, symbol: str, strategy: str, run: int, query: int
-) -> None:
-    """Append a query's planned and built scenes to a scene file, two lines tagged in ``extra``.
+def _scene_lines(rec: Query, symbol: str, strategy: str, run: int, query: int) -> list[str]:
+    """A query's planned and built scenes as two scene-file lines, tagged in ``extra``.
 
     They can be rendered (``scenegen render``) or handed to ``build`` again.
     """
     tag = {"symbol": symbol, "strategy": strategy, "run": run, "query": query}
-    with open(path, "a", encoding="utf-8") as f:
+    b = rec.build
+    if b is None:
+        raise TorchsymError("experiment 2: a query without a build")
+    lines = []
+    for kind, sit in (("planned", b.planned), ("built", b.built)):
+        extra = {**dict(sit.scene.extra), "experiment2": {**tag, "scene": kind}}
+        if kind == "built":
+            extra["experiment2"]["label"] = bool(rec.label)
+        lines.append(dumps_scene(dataclasses.replace(sit.scene, extra=extra)) + "\n")
+    return lines
+
+
+@functools.lru_cache(maxsize=1)
+def _default_robot() -> Robot:
+    """The default robot, made once per process."""
+    from kinematics import Robot
+
+    return Robot.default()
+
+
+@functools.lru_cache(maxsize=2)
+def _test_set(symbol: str, test: int, seed: int) -> tuple[Tensor, Tensor]:
+    """A symbol's simulated test set, sampled once per process for all its units."""
+    return labelled(symbol, test, seed + TEST_SEED_OFFSET)
+
+
+def experiment2_unit(
+    params: Mapping[str, Any],
+    robot: Robot | None = None,
+    builder: Callable[..., Any] | None = None,
+) -> dict[str, Any]:
+    """One unit of experiment 2: one run of one symbol and strategy, the robot building.
+
+    Args:
+        params: ``symbol``, ``strategy``, ``run``, ``queries``, ``test``, ``candidates``,
+            ``seed``, ``keep_faces`` (run ``r`` is seeded ``seed + r``).
+        robot: The robot (default ``kinematics.Robot.default()``, made once per process).
+        builder: Replaces :func:`kinematics.build.build` (tests).
+
+    Returns:
+        ``rates`` (``queries + 1``), ``dtype``, ``builds`` (its ``builds.csv`` lines),
+        ``scenes`` (its ``built.jsonl`` lines) and ``seconds`` (each build's).
+
+    Raises:
+        TorchsymError: If the robot source returns a query without a build.
+    """
+    sym, strat, r = params["symbol"], params["strategy"], params["run"]
+    queries, seed = params["queries"], params["seed"]
+    X_test, y_test = _test_set(sym, params["test"], seed)
+    symbol = symbol_spec(sym).symbol()
+    source = RobotSource(
+        sym,
+        symbol.features,
+        robot=_default_robot() if robot is None and builder is None else robot,
+        candidates=params["candidates"],
+        seed=seed + r,
+        builder=builder,
+        keep_faces=params["keep_faces"],
+    )
+    learner = Learner(symbol, check_strategy(strat), source, seed=seed + r)
+    teacher = OracleTeacher(sym)
+    first_positive(learner, teacher)
+    rates = torch.empty(queries + 1, dtype=X_test.dtype)
+    rates[0] = classification_rate(symbol.classifier, X_test, y_test)
+    rows, scenes, seconds = [], [], []
+    for q in range(1, queries + 1):
+        rec = learner.step(teacher)
         b = rec.build
         if b is None:
-            raise TorchsymError("experiment 2: a query without a build")
-        for kind, sit in (("planned", b.planned), ("built", b.built)):
-            extra = {**dict(sit.scene.extra), "experiment2": {**tag, "scene": kind}}
-            if kind == "built":
-                extra["experiment2"]["label"] = bool(rec.label)
-            f.write(dumps_scene(dataclasses.replace(sit.scene, extra=extra)) + "\n")
+            raise TorchsymError("experiment 2: the robot source returned no build")
+        rates[q] = classification_rate(symbol.classifier, X_test, y_test)
+        rows.append(
+            f"{sym},{strat},{r},{q},{rates[q]:.6f},{int(rec.label)},"
+            f"{b.feature_error:.6f},{b.operations},"
+            f"{b.failed_operations},{b.regrasps},"
+            f"{b.left_out},{_csv_text(' | '.join(b.failures))}\n"
+        )
+        scenes += _scene_lines(rec, sym, strat, r, q)
+        seconds.append(f"{sym},{strat},{r},{q},{b.seconds:.3f}\n")
+    return {
+        "rates": rates.tolist(),
+        "dtype": str(rates.dtype).removeprefix("torch."),
+        "builds": rows,
+        "scenes": scenes,
+        "timings": seconds,
+    }
+
+
+class _Builds:
+    """Experiment 2's outputs, written in the units' order."""
+
+    def __init__(self, out: Path, units: Sequence[Unit]) -> None:
+        self.out = out
+        self.runs: dict[tuple[str, str], int] = {}
+        for u in units:
+            group = (u.params["symbol"], u.params["strategy"])
+            self.runs[group] = self.runs.get(group, 0) + 1
+        self.rates: dict[tuple[str, str], list[Tensor]] = {}
+
+    def start(self) -> None:
+        o = self.out
+        (o / "builds.csv").write_text(",".join(BUILD_COLUMNS) + "\n", encoding="utf-8")
+        (o / "built.jsonl").write_text("", encoding="utf-8")
+        (o / "curves.csv").write_text(",".join(CURVE_COLUMNS) + "\n", encoding="utf-8")
+        (o / "timings.csv").write_text(",".join(TIMING_COLUMNS) + "\n", encoding="utf-8")
+
+    def add(self, unit: Unit, payload: Mapping[str, Any]) -> None:
+        for name, key in (
+            ("builds.csv", "builds"),
+            ("built.jsonl", "scenes"),
+            ("timings.csv", "timings"),
+        ):
+            with open(self.out / name, "a", encoding="utf-8") as f:
+                f.writelines(payload[key])
+        group = (unit.params["symbol"], unit.params["strategy"])
+        rates = torch.tensor(payload["rates"], dtype=getattr(torch, payload["dtype"]))
+        self.rates.setdefault(group, []).append(rates)
+        if len(self.rates[group]) == self.runs[group]:
+            append_curves(self.out / "curves.csv", *group, torch.stack(self.rates.pop(group), -1))
+
+    def finish(self) -> None:
+        o = self.out
+        plot_fig3(o / "curves.csv", o / "builds.csv", o / "fig3.png")
 
 
 def run_robot_experiment(
@@ -95,17 +221,23 @@ def run_robot_experiment(
     seed: int = 0,
     robot: Robot | None = None,
     builder: Callable[..., Any] | None = None,
-    progress: Callable[[str, str, int], None] | None = None,
+    progress: Callable[[SweepProgress], None] | None = None,
     keep_faces: bool = False,
     *,
+    executor: Executor | None = None,
+    resume: bool = False,
     overwrite: bool = False,
 ) -> Path:
     """Experiment 2 in simulation: the robot builds every query (a ``RobotSource``).
 
-    Writes ``builds.csv`` (:data:`BUILD_COLUMNS`, a row per query as soon as it is answered),
-    ``built.jsonl`` (per query the planned and the built scene, tagged in ``extra``),
-    ``curves.csv`` (:data:`CURVE_COLUMNS`, per symbol and strategy once its runs are done),
-    ``fig3.png`` (as Fig. 3: mean rate against queries) and ``config.json``.
+    Each run of a symbol and strategy is a unit (:func:`experiment2_unit`), run by
+    ``executor`` and journaled in ``units.jsonl`` as it finishes; the outputs are written in
+    the units' order (the same bytes for any executor and after any number of resumes):
+    ``builds.csv`` (:data:`BUILD_COLUMNS`, a row per query), ``built.jsonl`` (per query the
+    planned and the built scene, tagged in ``extra``), ``timings.csv``
+    (:data:`TIMING_COLUMNS`: each build's seconds, which no two runs share), ``curves.csv``
+    (:data:`CURVE_COLUMNS`, per symbol and strategy once its runs are in), ``fig3.png`` (as
+    Fig. 3: mean rate against queries) and ``config.json``.
 
     Args:
         out: Output folder.
@@ -116,20 +248,27 @@ def run_robot_experiment(
         test: Simulated test situations per symbol.
         candidates: Candidate re-arrangements per query.
         seed: Base seed (run ``r`` uses ``seed + r``).
-        robot: The robot (default ``kinematics.Robot.default()``).
-        builder: Replaces :func:`kinematics.build.build` (tests).
-        progress: Called with ``(symbol, strategy, query)`` after each query.
+        robot: The robot (default ``kinematics.Robot.default()``); only with an in-process
+            executor.
+        builder: Replaces :func:`kinematics.build.build` (tests); only with an in-process
+            executor.
+        progress: Told where the units stand after every change.
         keep_faces: Candidates keep every object's resting face
             (:class:`~torchsym.active.RobotSource`).
+        executor: Runs the units (default: one after the other in this process).
+        resume: Continue the run in ``out``: only the units its journal lacks are run.
         overwrite: Replace an earlier run in ``out`` (refused otherwise).
 
     Returns:
         The output folder.
 
     Raises:
-        InputDataError: For sizes below 1 or an output path that is a file.
+        InputDataError: For sizes below 1, an output path that is a file, a folder that is
+            not this experiment's to resume, or ``robot``/``builder`` with an executor that
+            runs units elsewhere.
         UnknownSymbolError: For a symbol without an oracle.
         UnknownStrategyError: For an unknown strategy.
+        UnitsFailedError: When some runs failed after their retries (the others are kept).
     """
     for name, v in (
         ("runs", runs),
@@ -144,73 +283,39 @@ def run_robot_experiment(
             raise UnknownSymbolError(f"run_robot_experiment: symbol {s!r} has no oracle")
     for s in strategies:
         check_strategy(s)
-    out = output_folder(out, "run_robot_experiment", overwrite)
-    if robot is None and builder is None:
-        from kinematics import Robot
-
-        robot = Robot.default()
-    config: dict[str, Any] = {
-        "robot": True,
-        "symbols": list(symbols),
-        "strategies": list(strategies),
-        "runs": runs,
+    executor = LocalExecutor() if executor is None else executor
+    if (robot is not None or builder is not None) and not executor.in_process:
+        raise InputDataError(
+            "run_robot_experiment: a robot or builder object needs an in-process executor "
+            "(LocalExecutor(workers=1)); other executors make the default robot in each worker"
+        )
+    shared = {
         "queries": queries,
         "test": test,
         "candidates": candidates,
         "seed": seed,
         "keep_faces": keep_faces,
-        "seconds": {},
-        "finished": False,
     }
-    write_json(out / "config.json", config)  # unfinished, before any result is cut
-    builds, curves = out / "builds.csv", out / "curves.csv"
-    builds.write_text(",".join(BUILD_COLUMNS) + "\n", encoding="utf-8")
-    scenes = out / "built.jsonl"
-    scenes.write_text("", encoding="utf-8")
-    curves.write_text(",".join(CURVE_COLUMNS) + "\n", encoding="utf-8")
-    t_all = time.perf_counter()
-    for sym in symbols:
-        spec = symbol_spec(sym)
-        X_test, y_test = labelled(sym, test, seed + TEST_SEED_OFFSET)
-        teacher = OracleTeacher(sym)
-        for strat in strategies:
-            t0 = time.perf_counter()
-            rates = torch.empty(queries + 1, runs, dtype=X_test.dtype)
-            for r in range(runs):
-                symbol = spec.symbol()
-                source = RobotSource(
-                    sym,
-                    symbol.features,
-                    robot=robot,
-                    candidates=candidates,
-                    seed=seed + r,
-                    builder=builder,
-                    keep_faces=keep_faces,
-                )
-                learner = Learner(symbol, check_strategy(strat), source, seed=seed + r)
-                first_positive(learner, teacher)
-                rates[0, r] = classification_rate(symbol.classifier, X_test, y_test)
-                for q in range(1, queries + 1):
-                    rec = learner.step(teacher)
-                    b = rec.build
-                    if b is None:
-                        raise TorchsymError("experiment 2: the robot source returned no build")
-                    rates[q, r] = classification_rate(symbol.classifier, X_test, y_test)
-                    with open(builds, "a", encoding="utf-8") as f:
-                        f.write(
-                            f"{sym},{strat},{r},{q},{rates[q, r]:.6f},{int(rec.label)},"
-                            f"{b.feature_error:.6f},{b.operations},"
-                            f"{b.failed_operations},{b.seconds:.3f},{b.regrasps},"
-                            f"{b.left_out},{_csv_text(' | '.join(b.failures))}\n"
-                        )
-                    _append_scenes(scenes, rec, sym, strat, r, q)
-                    if progress is not None:
-                        progress(sym, strat, q)
-            append_curves(curves, sym, strat, rates)
-            config["seconds"][f"{sym}/{strat}"] = round(time.perf_counter() - t0, 2)
-            write_json(out / "config.json", config)
-    config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
-    config["finished"] = True
-    write_json(out / "config.json", config)
-    plot_fig3(curves, builds, out / "fig3.png")
+    config: dict[str, Any] = {
+        "robot": True,
+        "symbols": list(symbols),
+        "strategies": list(strategies),
+        "runs": runs,
+        **shared,
+        "executor": executor.name,
+    }
+    units = [
+        Unit(
+            key=f"{sym}/{strat}/run{r}",
+            params={**shared, "symbol": sym, "strategy": strat, "run": r},
+        )
+        for sym in symbols
+        for strat in strategies
+        for r in range(runs)
+    ]
+    out = prepare_folder(out, "run_robot_experiment", config, resume=resume, overwrite=overwrite)
+    fn: UnitFunction = experiment2_unit
+    if robot is not None or builder is not None:
+        fn = functools.partial(experiment2_unit, robot=robot, builder=builder)
+    run_units(out, config, units, fn, _Builds(out, units), executor, progress)
     return out

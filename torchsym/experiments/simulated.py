@@ -18,8 +18,8 @@ situation twice, so each of its answers is flipped independently).
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Sequence
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,14 +29,23 @@ from torch import Tensor
 from torchsym.acquisition import STRATEGIES, Strategy, check_strategy
 from torchsym.active import Learner, SituationBank, classification_rate
 from torchsym.errors import InputDataError
-from torchsym.experiments.output import CURVE_COLUMNS, append_curves, output_folder, write_json
+from torchsym.experiments.executors import Executor, LocalExecutor
+from torchsym.experiments.output import CURVE_COLUMNS, append_curves
 from torchsym.experiments.plots import plot_fig2
+from torchsym.experiments.sweep import SweepProgress, prepare_folder, run_units
+from torchsym.experiments.units import Unit
 from torchsym.models.gp_classifier import GPSymbolClassifier
 from torchsym.symbols.data import SymbolData, symbol_data
 from torchsym.symbols.registry import symbol_classifier
 from torchsym.symbols.symbol import Symbol
 
-__all__ = ["batched_runs", "noisy_answers", "run_experiment"]
+__all__ = [
+    "batched_runs",
+    "experiment1_unit",
+    "experiment1_units",
+    "noisy_answers",
+    "run_experiment",
+]
 
 
 def noisy_answers(labels: Tensor, runs: int, p: float, seed: int) -> Tensor:
@@ -128,6 +137,99 @@ def batched_runs(
     return rates
 
 
+def experiment1_units(
+    symbols: Sequence[str],
+    strategies: Sequence[Strategy],
+    runs: int,
+    block: int,
+    params: Mapping[str, Any],
+    cpus: int = 1,
+) -> list[Unit]:
+    """Experiment 1's units: per symbol and strategy, the runs in blocks of ``block``.
+
+    Args:
+        symbols: The symbols.
+        strategies: The strategies.
+        runs: ``R`` runs per symbol and strategy.
+        block: Runs per unit (the last block may be smaller): one batched learner each.
+        params: The parameters every unit shares (``queries``, ``test``, ``bank``,
+            ``candidates``, ``references``, ``seed``).
+        cpus: Each unit's torch threads.
+
+    Returns:
+        The units in the order of ``curves.csv``; block ``b`` of runs ``first`` to ``last``
+        is keyed ``SYMBOL/STRATEGY/runsFIRST-LAST``.
+    """
+    units = []
+    for sym in symbols:
+        for strat in strategies:
+            for first in range(0, runs, block):
+                n = min(block, runs - first)
+                key = f"{sym}/{strat}/runs{first}-{first + n - 1}"
+                p = {**params, "symbol": sym, "strategy": strat, "first_run": first, "runs": n}
+                units.append(Unit(key=key, params=p, cpus=cpus))
+    return units
+
+
+@functools.lru_cache(maxsize=2)
+def _data(symbol: str, bank: int, test: int, seed: int) -> SymbolData:
+    """A symbol's bank and test set, sampled once per process for all its units."""
+    return symbol_data(symbol, bank, test, seed)
+
+
+def experiment1_unit(params: Mapping[str, Any]) -> dict[str, Any]:
+    """One unit of experiment 1: a block of runs of one symbol and strategy.
+
+    Run ``first_run + j`` of the block is seeded ``seed + first_run + j``, as in
+    :func:`batched_runs`.
+
+    Args:
+        params: ``symbol``, ``strategy``, ``first_run``, ``runs`` and the shared
+            parameters of :func:`experiment1_units`.
+
+    Returns:
+        ``{"rates": R_block x (queries + 1) nested lists, "dtype": "float64"}``.
+    """
+    data = _data(params["symbol"], params["bank"], params["test"], params["seed"])
+    rates = batched_runs(
+        data,
+        params["strategy"],
+        params["runs"],
+        params["queries"],
+        params["candidates"],
+        params["references"],
+        params["seed"] + params["first_run"],
+    )
+    return {"rates": rates.T.tolist(), "dtype": str(rates.dtype).removeprefix("torch.")}
+
+
+class _Curves:
+    """Experiment 1's outputs: ``curves.csv`` per symbol and strategy once its blocks are in."""
+
+    def __init__(self, out: Path, units: Sequence[Unit]) -> None:
+        self.out = out
+        self.blocks: dict[tuple[str, str], int] = {}
+        for u in units:
+            group = (u.params["symbol"], u.params["strategy"])
+            self.blocks[group] = self.blocks.get(group, 0) + 1
+        self.rows: dict[tuple[str, str], list[Tensor]] = {}
+
+    def start(self) -> None:
+        with open(self.out / "curves.csv", "w", encoding="utf-8") as f:
+            f.write(",".join(CURVE_COLUMNS) + "\n")
+
+    def add(self, unit: Unit, payload: Mapping[str, Any]) -> None:
+        group = (unit.params["symbol"], unit.params["strategy"])
+        dtype = getattr(torch, payload["dtype"])
+        self.rows.setdefault(group, []).append(torch.tensor(payload["rates"], dtype=dtype))
+        if len(self.rows[group]) == self.blocks[group]:
+            rates = torch.cat(self.rows.pop(group)).T  # (queries + 1) x R
+            append_curves(self.out / "curves.csv", *group, rates)
+
+    def finish(self) -> None:
+        plot_fig2(self.out / "curves.csv", self.out / "fig2.png")
+
+
 def run_experiment(
     out: str | Path,
     symbols: Sequence[str] = ("upright", "on", "close"),
@@ -139,9 +241,11 @@ def run_experiment(
     candidates: int = 100,
     references: int = 100,
     seed: int = 0,
-    progress: Callable[[str, str, int], None] | None = None,
-    workers: int = 1,
+    progress: Callable[[SweepProgress], None] | None = None,
     *,
+    block: int | None = None,
+    executor: Executor | None = None,
+    resume: bool = False,
     overwrite: bool = False,
 ) -> Path:
     """Run experiment 1 and write ``curves.csv``, ``fig2.png`` and ``config.json`` to ``out``.
@@ -150,22 +254,43 @@ def run_experiment(
     and candidate draws): runs with the same seed start from the same example and references
     whatever the strategy, and see the same first candidates (the random strategy's scores then
     draw from the same generator).
-    Each (symbol, strategy) block of rows is appended to ``curves.csv`` and flushed as soon as
-    it is done, and ``config.json`` records the configuration and the time of each block, so
-    an interrupted run keeps what it finished. ``workers`` processes sample each symbol's
-    scenes (:func:`~torchsym.symbols.sampling.sample_stages`: the same data for any number).
-    An output folder that holds an earlier run is replaced only with ``overwrite``; until a
-    run ends, its ``config.json`` says ``"finished": false``.
+    The runs of a symbol and strategy are units of ``block`` runs (:func:`experiment1_units`,
+    :mod:`~torchsym.experiments.sweep`), run by ``executor`` and journaled in ``units.jsonl``
+    as each finishes; a symbol and strategy's rows go to ``curves.csv`` once its blocks are in,
+    in the units' order, so the file is the same for any executor and after any number of
+    resumes. The numbers depend on ``block`` (one batched learner per block), not on the
+    executor. An output folder that holds an earlier run is replaced only with ``overwrite``
+    and continued only with ``resume``; until a run ends, its ``config.json`` says
+    ``"finished": false``.
+
+    Args:
+        out: The output folder.
+        symbols: Symbols with an oracle.
+        strategies: Of :data:`~torchsym.acquisition.STRATEGIES`.
+        runs: Runs per symbol and strategy.
+        queries: Questions per run after the initial positive example.
+        test: Test situations per symbol.
+        bank: Bank situations per symbol.
+        candidates: Fresh candidates per query.
+        references: References of ``global`` per run.
+        seed: The base seed.
+        progress: Told where the units stand after every change.
+        block: Runs per unit (default all ``runs``: one unit per symbol and strategy).
+        executor: Runs the units (default: one after the other in this process).
+        resume: Continue the run in ``out``: only the units its journal lacks are run.
+        overwrite: Replace the run in ``out``.
 
     Returns:
         The output folder.
 
     Raises:
-        InputDataError: For sizes that do not fit together (naming the argument) or an output
-            path that is a file; checked before any work.
+        InputDataError: For sizes that do not fit together (naming the argument), an output
+            path that is a file, or a folder that is not this experiment's to resume;
+            checked before any work.
+        UnitsFailedError: When some units failed after their retries (the others are kept).
     """
     sizes = (("runs", runs), ("queries", queries), ("test", test), ("bank", bank))
-    for name, v in (*sizes, ("workers", workers)):
+    for name, v in (*sizes, ("block", runs if block is None else block)):
         if v < 1:
             raise InputDataError(f"run_experiment: {name} must be >= 1, got {v}")
     if not 1 <= candidates < bank - queries:
@@ -177,42 +302,28 @@ def run_experiment(
         raise InputDataError(
             f"run_experiment: references ({references}) must be between 1 and bank ({bank})"
         )
-    out = output_folder(out, "run_experiment", overwrite)
-    config: dict[str, Any] = {
-        "symbols": list(symbols),
-        "strategies": list(strategies),
-        "runs": runs,
+    for strat in strategies:
+        check_strategy(strat)
+    executor = LocalExecutor() if executor is None else executor
+    block = runs if block is None else min(block, runs)
+    shared = {
         "queries": queries,
         "test": test,
         "bank": bank,
         "candidates": candidates,
         "references": references,
         "seed": seed,
-        "threads": torch.get_num_threads(),
-        "workers": workers,
-        "seconds": {},
-        "finished": False,
     }
-    write_json(out / "config.json", config)  # unfinished, before any result is cut
-    curves = out / "curves.csv"
-    with open(curves, "w", encoding="utf-8") as f:
-        f.write(",".join(CURVE_COLUMNS) + "\n")
-    t_all = time.perf_counter()
-    for sym in symbols:
-        t0 = time.perf_counter()
-        data = symbol_data(sym, bank, test, seed, workers)
-        config["seconds"][f"{sym}/data"] = round(time.perf_counter() - t0, 2)
-        for strat in strategies:
-            t0 = time.perf_counter()
-            cb = None if progress is None else (lambda q, s=sym, st=strat: progress(s, st, q))
-            rates = batched_runs(
-                data, strat, runs, queries, candidates, references, seed, progress=cb
-            )
-            append_curves(curves, sym, strat, rates)
-            config["seconds"][f"{sym}/{strat}"] = round(time.perf_counter() - t0, 2)
-            write_json(out / "config.json", config)
-    config["seconds"]["total"] = round(time.perf_counter() - t_all, 2)
-    config["finished"] = True
-    write_json(out / "config.json", config)
-    plot_fig2(curves, out / "fig2.png")
+    config: dict[str, Any] = {
+        "symbols": list(symbols),
+        "strategies": list(strategies),
+        "runs": runs,
+        "block": block,
+        **shared,
+        "threads": torch.get_num_threads(),
+        "executor": executor.name,
+    }
+    units = experiment1_units(symbols, strategies, runs, block, shared, torch.get_num_threads())
+    out = prepare_folder(out, "run_experiment", config, resume=resume, overwrite=overwrite)
+    run_units(out, config, units, experiment1_unit, _Curves(out, units), executor, progress)
     return out

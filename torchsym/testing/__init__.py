@@ -12,6 +12,9 @@ cases as ours:
   :class:`AcquisitionFunctionTestCase` (the
   :class:`~torchsym.acquisition.base.AcquisitionFunction` contract), mixins for pytest or
   unittest.
+* :mod:`~torchsym.testing.units`: :class:`ExecutorTestCase` (the
+  :class:`~torchsym.experiments.executors.Executor` contract) and the unit functions it runs
+  (:func:`square_unit`, :func:`flaky_unit`, which fails by raising or by killing its worker).
 
 Nothing here imports pytest.
 """
@@ -23,12 +26,17 @@ from torchsym.testing.mocks import (
     index_inputs,
     random_indexed_gaussian,
 )
+from torchsym.testing.units import ExecutorTestCase, attempts, flaky_unit, square_unit
 
 __all__ = [
     "AcquisitionFunctionTestCase",
+    "ExecutorTestCase",
     "IndexedGaussian",
     "LatentPosteriorTestCase",
     "MinimalPosterior",
+    "attempts",
+    "flaky_unit",
     "index_inputs",
     "random_indexed_gaussian",
+    "square_unit",
 ]

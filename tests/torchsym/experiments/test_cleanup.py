@@ -6,7 +6,12 @@ import json
 import pytest
 
 from torchsym.cli import main
-from torchsym.experiments.cleanup import REWARD_COLUMNS, RUN_COLUMNS, SETTING_COLUMNS
+from torchsym.experiments.cleanup import (
+    REWARD_COLUMNS,
+    RUN_COLUMNS,
+    SETTING_COLUMNS,
+    TIMING_COLUMNS,
+)
 from torchsym.relational.rules import parse_rules
 
 TINY = [
@@ -48,7 +53,9 @@ def test_a_tiny_run_writes_every_output(tmp_path, capsys):
     for p in texts:
         assert len(list(parse_rules(p.read_text(encoding="utf-8")))) >= 1
     config = json.loads((out / "config.json").read_text())
-    assert config["finished"] and config["runs_done"] == 1 and config["queries"] == [2]
+    assert config["finished"] and config["units"]["done"] == 1 and config["queries"] == [2]
+    timings = rows(out / "timings.csv")
+    assert tuple(timings[0]) == TIMING_COLUMNS and len(timings) == 1 + 3
 
 
 @pytest.mark.parametrize(

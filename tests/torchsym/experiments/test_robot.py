@@ -6,6 +6,7 @@ from scenegen.io import load_scenes
 from tests.torchsym.fakes import perfect_builder, shifted_builder
 from torchsym.errors import InputDataError, UnknownStrategyError, UnknownSymbolError
 from torchsym.experiments import BUILD_COLUMNS, CURVE_COLUMNS, run_robot_experiment
+from torchsym.experiments.robot import TIMING_COLUMNS
 
 
 def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
@@ -20,11 +21,10 @@ def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
         candidates=8,
         robot=object(),
         builder=shifted_builder(0.005),
-        progress=lambda *a: progress.append(a),
+        progress=progress.append,
     )
-    assert progress == [
-        ("close", s, q) for s in ("random", "local") for _ in range(2) for q in (1, 2)
-    ]
+    assert [(p.done, p.total) for p in progress][-1] == (4, 4)  # a unit per run
+    assert max(p.running for p in progress) == 1 and all(p.failed == 0 for p in progress)
     builds = (out / "builds.csv").read_text().splitlines()
     assert builds[0] == ",".join(BUILD_COLUMNS) and len(builds) == 1 + 2 * 2 * 2
     row = dict(zip(BUILD_COLUMNS, builds[1].split(","), strict=True))
@@ -44,6 +44,8 @@ def test_robot_experiment_writes_builds_curves_and_fig3(tmp_path):
     assert [t["scene"] for t in tags[:2]] == ["planned", "built"]
     assert tags[1]["label"] == bool(int(row["label"])) and tags[1]["query"] == 1
     assert scenes[0].query == scenes[1].query and scenes[0].objects != scenes[1].objects
+    timings = (out / "timings.csv").read_text().splitlines()
+    assert timings[0] == ",".join(TIMING_COLUMNS) and len(timings) == len(builds)
 
 
 def test_bad_arguments_are_refused_before_any_work(tmp_path):

@@ -63,7 +63,8 @@ def test_run_experiment_writes_outputs(tmp_path):
     rows = [x.split(",") for x in lines[1:]]
     assert [r[2] for r in rows[:3]] == ["0", "1", "2"] and all(r[5] == "3" for r in rows)
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["finished"] and cfg["runs"] == 3 and "upright/local" in cfg["seconds"]
+    assert cfg["finished"] and cfg["runs"] == 3 and cfg["units"]["done"] == 2
+    assert cfg["seconds"]["units"] > 0 and (out / "units.jsonl").read_text().count("\n") == 2
     assert (out / "fig2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -1,0 +1,92 @@
+"""The executors against the executor contract (torchsym.testing.units), and worker deaths."""
+
+import importlib.util
+
+import pytest
+
+from torchsym.errors import InputDataError
+from torchsym.experiments.executors import LocalExecutor, RayExecutor, make_executor
+from torchsym.experiments.units import Unit
+from torchsym.testing.units import ExecutorTestCase, attempts, flaky_unit
+
+HAS_RAY = importlib.util.find_spec("ray") is not None
+needs_ray = pytest.mark.skipif(
+    not HAS_RAY, reason="Ray is not installed: pip install torchsym[ray]"
+)
+
+
+class TestInProcess(ExecutorTestCase):
+    def make_executor(self):
+        return LocalExecutor()
+
+
+class TestInProcessWithMoreRetries(ExecutorTestCase):
+    retries = 2
+
+    def make_executor(self):
+        return LocalExecutor(retries=2)
+
+
+class TestProcessPool(ExecutorTestCase):
+    def make_executor(self):
+        return LocalExecutor(workers=2)
+
+
+def test_a_pool_worker_killed_mid_unit_is_replaced_and_its_unit_run_again(tmp_path):
+    marker = tmp_path / "m"
+    units = [Unit(key="dies", params={"x": 6, "marker": str(marker), "times": 1, "how": "die"})]
+    units += [Unit(key=f"ok{i}", params={"x": i, "marker": str(tmp_path / f"o{i}"),
+                                         "times": 0, "how": "die"}) for i in range(3)]  # fmt: skip
+    out = {o.key: o for o in LocalExecutor(workers=2).run(flaky_unit, units)}
+    assert out["dies"].ok and out["dies"].payload == {"value": 36}
+    assert attempts(marker) == 2 and out["dies"].attempts == 2
+    assert all(out[f"ok{i}"].payload == {"value": i * i} for i in range(3))
+
+
+def test_a_unit_whose_worker_keeps_dying_is_reported(tmp_path):
+    units = [Unit(key="dies", params={"x": 1, "marker": str(tmp_path / "m"), "times": 5,
+                                      "how": "die"})]  # fmt: skip
+    (out,) = LocalExecutor(workers=2).run(flaky_unit, units)
+    assert not out.ok and "worker died" in out.error and attempts(tmp_path / "m") == 2
+
+
+def test_make_executor_refuses_options_of_the_other_executor():
+    with pytest.raises(InputDataError, match="--address is for --executor ray"):
+        make_executor("local", address="auto")
+    with pytest.raises(InputDataError, match="unknown executor 'slurm'"):
+        make_executor("slurm")  # type: ignore[arg-type]
+    with pytest.raises(InputDataError, match="workers must be >= 1"):
+        LocalExecutor(workers=0)
+    if HAS_RAY:
+        with pytest.raises(InputDataError, match="--workers is for --executor local"):
+            make_executor("ray", workers=2)
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """One local Ray instance with 2 CPUs for this module's Ray tests."""
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+@needs_ray
+@pytest.mark.usefixtures("ray_instance")
+class TestRay(ExecutorTestCase):
+    retries = 2
+
+    def make_executor(self):
+        return RayExecutor(max_retries=2)
+
+
+@needs_ray
+@pytest.mark.usefixtures("ray_instance")
+def test_a_ray_worker_killed_mid_unit_is_retried_by_ray(tmp_path):
+    marker = tmp_path / "m"
+    units = [Unit(key="dies", params={"x": 7, "marker": str(marker), "times": 1, "how": "die"})]
+    (out,) = RayExecutor(max_retries=1).run(flaky_unit, units)
+    assert out.ok and out.payload == {"value": 49} and attempts(marker) == 2
+    pids = marker.read_text().split()
+    assert pids[0] != pids[1]  # the second try ran in another worker process
