@@ -3,13 +3,14 @@
 The seam is :class:`Executor`: given a :class:`~torchsym.experiments.units.UnitFunction` and
 units, it yields each unit's :class:`~torchsym.experiments.units.UnitOutcome` as it finishes
 (in any order), retrying a unit that raises or whose worker dies, and reporting one that keeps
-failing instead of stopping the others. Each unit runs with :attr:`Unit.cpus` torch threads.
+failing instead of stopping the others. Each unit runs with
+``Unit.cpus`` torch threads.
 
 - :class:`LocalExecutor`: ``workers=1`` runs the units one after the other in this process;
   ``workers=N`` in a pool of ``N`` processes (started with ``spawn``: torch's threads do not
-  survive a ``fork``), each unit with at most its share of the cores as threads. A unit is tried at most ``1 + retries`` times (one retry by default); a
-  worker that dies (a segfault, the OOM killer) breaks the pool, which is made anew and its
-  running units are tried again.
+  survive a ``fork``), each unit with at most its share of the cores as threads. A unit is
+  tried at most ``1 + retries`` times (one retry by default); a worker that dies (a segfault,
+  the OOM killer) breaks the pool, which is made anew and its running units are tried again.
 - :class:`RayExecutor` (the ``torchsym[ray]`` extra, Ray 2.x): one Ray task per unit with
   ``num_cpus=unit.cpus``, ``max_retries`` for dead workers and raised errors alike; it
   connects to ``address`` (``auto``: a running cluster, ``ray://HOST:PORT``: a remote one) or

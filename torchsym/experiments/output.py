@@ -8,14 +8,19 @@ interrupted run keeps what it finished.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import torch
 from torch import Tensor
 
 from torchsym.errors import InputDataError
 
-__all__ = ["CURVE_COLUMNS", "append_curves", "output_folder", "write_json"]
+if TYPE_CHECKING:
+    from torchsym.experiments.units import Unit
+
+__all__ = ["CURVE_COLUMNS", "CurveGroups", "append_curves", "output_folder", "write_json"]
 
 CURVE_COLUMNS = ("symbol", "strategy", "query", "mean", "std", "runs")
 """The columns of ``curves.csv``, exactly."""
@@ -65,3 +70,34 @@ def write_json(path: Path, obj: dict[str, Any]) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
     tmp.replace(path)
+
+
+class CurveGroups:
+    """``curves.csv`` rows of each symbol and strategy, written once all its units are in.
+
+    Args:
+        path: The ``curves.csv`` (its header written by the caller).
+        units: The experiment's units; ``params["symbol"]`` and ``params["strategy"]`` name
+            each one's group.
+    """
+
+    def __init__(self, path: Path, units: Sequence[Unit]) -> None:
+        self.path = path
+        self.units: dict[tuple[str, str], int] = {}
+        for u in units:
+            group = (u.params["symbol"], u.params["strategy"])
+            self.units[group] = self.units.get(group, 0) + 1
+        self.rates: dict[tuple[str, str], list[Tensor]] = {}
+
+    def add(self, unit: Unit, payload: Mapping[str, Any]) -> None:
+        """Take one unit's ``payload["rates"]``: ``R_unit x (queries + 1)`` (or one run's).
+
+        Args:
+            unit: The unit (in the units' order).
+            payload: Its rows: ``rates`` (nested lists) and their ``dtype`` (``"float64"``).
+        """
+        group = (unit.params["symbol"], unit.params["strategy"])
+        rates = torch.tensor(payload["rates"], dtype=getattr(torch, payload["dtype"]))
+        self.rates.setdefault(group, []).append(rates.reshape(-1, rates.shape[-1]))
+        if len(self.rates[group]) == self.units[group]:
+            append_curves(self.path, *group, torch.cat(self.rates.pop(group)).T)

@@ -30,7 +30,7 @@ from torchsym.active import (
 from torchsym.active.robot import ROBOT_CANDIDATES
 from torchsym.errors import InputDataError, TorchsymError, UnknownSymbolError
 from torchsym.experiments.executors import Executor, LocalExecutor
-from torchsym.experiments.output import CURVE_COLUMNS, append_curves
+from torchsym.experiments.output import CURVE_COLUMNS, CurveGroups
 from torchsym.experiments.plots import plot_fig3
 from torchsym.experiments.sweep import SweepProgress, prepare_folder, run_units
 from torchsym.experiments.units import Unit, UnitFunction
@@ -178,11 +178,7 @@ class _Builds:
 
     def __init__(self, out: Path, units: Sequence[Unit]) -> None:
         self.out = out
-        self.runs: dict[tuple[str, str], int] = {}
-        for u in units:
-            group = (u.params["symbol"], u.params["strategy"])
-            self.runs[group] = self.runs.get(group, 0) + 1
-        self.rates: dict[tuple[str, str], list[Tensor]] = {}
+        self.groups = CurveGroups(out / "curves.csv", units)
 
     def start(self) -> None:
         o = self.out
@@ -199,11 +195,7 @@ class _Builds:
         ):
             with open(self.out / name, "a", encoding="utf-8") as f:
                 f.writelines(payload[key])
-        group = (unit.params["symbol"], unit.params["strategy"])
-        rates = torch.tensor(payload["rates"], dtype=getattr(torch, payload["dtype"]))
-        self.rates.setdefault(group, []).append(rates)
-        if len(self.rates[group]) == self.runs[group]:
-            append_curves(self.out / "curves.csv", *group, torch.stack(self.rates.pop(group), -1))
+        self.groups.add(unit, payload)
 
     def finish(self) -> None:
         o = self.out

@@ -30,7 +30,7 @@ from torchsym.acquisition import STRATEGIES, Strategy, check_strategy
 from torchsym.active import Learner, SituationBank, classification_rate
 from torchsym.errors import InputDataError
 from torchsym.experiments.executors import Executor, LocalExecutor
-from torchsym.experiments.output import CURVE_COLUMNS, append_curves
+from torchsym.experiments.output import CURVE_COLUMNS, CurveGroups
 from torchsym.experiments.plots import plot_fig2
 from torchsym.experiments.sweep import SweepProgress, prepare_folder, run_units
 from torchsym.experiments.units import Unit
@@ -208,23 +208,14 @@ class _Curves:
 
     def __init__(self, out: Path, units: Sequence[Unit]) -> None:
         self.out = out
-        self.blocks: dict[tuple[str, str], int] = {}
-        for u in units:
-            group = (u.params["symbol"], u.params["strategy"])
-            self.blocks[group] = self.blocks.get(group, 0) + 1
-        self.rows: dict[tuple[str, str], list[Tensor]] = {}
+        self.groups = CurveGroups(out / "curves.csv", units)
 
     def start(self) -> None:
         with open(self.out / "curves.csv", "w", encoding="utf-8") as f:
             f.write(",".join(CURVE_COLUMNS) + "\n")
 
     def add(self, unit: Unit, payload: Mapping[str, Any]) -> None:
-        group = (unit.params["symbol"], unit.params["strategy"])
-        dtype = getattr(torch, payload["dtype"])
-        self.rows.setdefault(group, []).append(torch.tensor(payload["rates"], dtype=dtype))
-        if len(self.rows[group]) == self.blocks[group]:
-            rates = torch.cat(self.rows.pop(group)).T  # (queries + 1) x R
-            append_curves(self.out / "curves.csv", *group, rates)
+        self.groups.add(unit, payload)
 
     def finish(self) -> None:
         plot_fig2(self.out / "curves.csv", self.out / "fig2.png")

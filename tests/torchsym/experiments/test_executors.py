@@ -1,6 +1,8 @@
 """The executors against the executor contract (torchsym.testing.units), and worker deaths."""
 
 import importlib.util
+import subprocess
+import sys
 
 import pytest
 
@@ -90,3 +92,12 @@ def test_a_ray_worker_killed_mid_unit_is_retried_by_ray(tmp_path):
     assert out.ok and out.payload == {"value": 49} and attempts(marker) == 2
     pids = marker.read_text().split()
     assert pids[0] != pids[1]  # the second try ran in another worker process
+
+
+def test_ray_is_imported_only_when_its_executor_is_made():
+    code = (
+        "import sys, torchsym.experiments, torchsym.cli; "
+        "from torchsym.experiments import make_executor; make_executor('local'); "
+        "assert 'ray' not in sys.modules, 'ray was imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
