@@ -108,3 +108,45 @@ def test_resume_refuses_a_folder_of_another_configuration(tmp_path, capsys):
                  "-o", out, "--resume"])  # fmt: skip
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and "--resume" in err[-1] and "differs in seed (was 0, now 3)" in err[-1]
+
+
+def _ray_workers_running_a_unit():
+    """The pids of Ray worker processes executing a unit now (their title is the task's)."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    if f.read().startswith(b"ray::run_unit"):
+                        pids.append(int(d))
+            except OSError:
+                continue
+    return pids
+
+
+@needs_ray
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds Ray's workers in /proc")
+@pytest.mark.usefixtures("ray_instance")
+def test_a_ray_worker_killed_mid_unit_leaves_the_outputs_of_an_uninterrupted_run(tmp_path):
+    import threading
+
+    killed = []
+
+    def kill_one():
+        deadline = time.monotonic() + 120
+        while not killed and time.monotonic() < deadline:
+            for pid in _ray_workers_running_a_unit():
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                break
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_one)
+    killer.start()
+    assert main([*EXP1, "-o", str(tmp_path / "ray"), "--executor", "ray"]) == 0
+    killer.join()
+    assert killed, "no Ray worker was seen running a unit"
+    assert main([*EXP1, "-o", str(tmp_path / "local")]) == 0
+    _same_outputs(tmp_path / "local", tmp_path / "ray", ["curves.csv"])
+    keys = [r["key"] for r in _journal(tmp_path / "ray" / JOURNAL)]
+    assert len(keys) == len(set(keys)) == 12
