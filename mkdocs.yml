@@ -86,7 +86,10 @@ nav:
       - plugins/index.md
       - BoTorch: plugins/botorch.md
       - scikit-activeml: plugins/skactiveml.md
-  - Experiments: experiments.md
+  - Experiments:
+      - experiments.md
+      - Global vs local: results/global-vs-local.md
+      - Cold start: results/cold-start.md
   - Performance: performance.md
   - Reliability: reliability.md
   - Examples:

@@ -5,11 +5,21 @@ sampler made, and the chosen situation is asked about as it is (no robot builds 
 (or skipped) situation leaves the bank. With ``runs=R`` the bank serves ``R`` independent runs
 at once (``batch = (R,)``): each run has its own remaining bank and draws with its own
 generator, exactly as ``R`` single banks would.
+
+References (``"global"``, :meth:`SituationBank.reference`) are ``K`` situations of the bank or
+of a separate sample (``reference_pool``). Drawn from the bank they stay in it by default
+(``reference_draw="bank"``), so a reference can be among the candidates (with 100 candidates
+and 100 references from a bank of 5000, two per query on average) and then scores its own
+label entropy ``H(y_c) / K`` on top of its information about the others;
+``reference_draw="held_out"`` takes them out of the bank, so that no candidate is ever a
+reference. Over 200 runs of experiment 1 the two draws, and a separate sample, end within
+0.001 of each other for every symbol and ``K`` (``docs/results/global-vs-local.md``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from typing import Literal
 
 import torch
 from torch import Tensor
@@ -18,7 +28,11 @@ from torchsym.active.base import Generators, Offer
 from torchsym.errors import InputDataError, PoolExhaustedError
 from torchsym.symbols.features import Situation
 
-__all__ = ["INITIAL_LIMIT", "SituationBank"]
+__all__ = ["INITIAL_LIMIT", "ReferenceDraw", "SituationBank"]
+
+ReferenceDraw = Literal["bank", "held_out"]
+"""Where default references come from: ``"bank"`` (drawn from the bank and left in it) or
+``"held_out"`` (drawn from the bank and taken out of it: never a candidate)."""
 
 INITIAL_LIMIT = 1000
 """At most this many situations are shown while looking for a first positive."""
@@ -43,10 +57,15 @@ class SituationBank:
         candidates: Fresh candidates drawn per question from what is left of the bank;
             ``None`` scores the whole remaining bank.
         references: How many default references :meth:`reference` draws (``"global"``).
+        reference_draw: ``"bank"`` (default): the references drawn from the bank stay in it;
+            ``"held_out"``: they leave it (never candidates, nor a first example).
+        reference_pool: Draw the references from these features instead, ``M x d`` (e.g. a
+            separate sample of the test distribution); the bank is left whole.
 
     Raises:
-        InputDataError: For an empty bank, features that are not ``N x d``, or situations that
-            do not match the features.
+        InputDataError: For an empty bank, features that are not ``N x d``, situations that
+            do not match the features, an unknown ``reference_draw`` or a ``reference_pool``
+            that is not ``M x d`` with the bank's ``d``.
     """
 
     def __init__(
@@ -57,6 +76,8 @@ class SituationBank:
         runs: int | None = None,
         candidates: int | None = 200,
         references: int = 200,
+        reference_draw: ReferenceDraw = "bank",
+        reference_pool: Tensor | None = None,
     ) -> None:
         if features.dim() != 2 or features.shape[0] == 0:
             raise InputDataError(
@@ -70,7 +91,23 @@ class SituationBank:
             raise InputDataError(f"SituationBank: runs must be >= 1, got {runs}")
         if candidates is not None and candidates < 1:
             raise InputDataError(f"SituationBank: candidates must be >= 1, got {candidates}")
+        if reference_draw not in ("bank", "held_out"):
+            raise InputDataError(
+                "SituationBank: reference_draw must be 'bank' or 'held_out', "
+                f"got {reference_draw!r}"
+            )
+        if reference_pool is not None and (
+            reference_pool.dim() != 2
+            or reference_pool.shape[0] == 0
+            or reference_pool.shape[1] != features.shape[1]
+        ):
+            raise InputDataError(
+                f"SituationBank: reference_pool must be M x {features.shape[1]} with M >= 1, "
+                f"got {tuple(reference_pool.shape)}"
+            )
         self.X = features
+        self.reference_draw: ReferenceDraw = reference_draw
+        self.reference_pool = reference_pool
         self.situations = None if situations is None else list(situations)
         self.runs = runs
         self.candidates = candidates
@@ -155,12 +192,14 @@ class SituationBank:
         g = _per_run(generator, None)[0]
         order = torch.randperm(len(self), generator=g).tolist()
         for i in order[:INITIAL_LIMIT]:
-            yield self.offer(i)
+            if bool(self.available[i]):  # held-out references are not shown
+                yield self.offer(i)
 
     def first_positive_index(self, generator: Generators, labels: Tensor) -> Tensor:
         """Per run the first situation of its seeded random order where ``labels`` is true.
 
-        The same situation :meth:`initial` and a teacher answering ``labels`` find, per run.
+        The same situation :meth:`initial` and a teacher answering ``labels`` find, per run;
+        situations no longer in the bank (held-out references) are passed over.
 
         Args:
             generator: One generator per run.
@@ -175,10 +214,14 @@ class SituationBank:
         pos = labels.to(dtype=torch.bool, device=self.available.device)
         if not bool(pos.any()):
             raise InputDataError("SituationBank: no situation of the bank is labelled true")
+        avail = self.available.reshape(-1, len(self))
         out = []
-        for g in _per_run(generator, self.runs):
+        for r, g in enumerate(_per_run(generator, self.runs)):
             order = torch.randperm(len(self), generator=g).to(pos.device)
-            out.append(order[pos[order].to(torch.uint8).argmax()])
+            ok = pos[order] & avail[r, order]
+            if not bool(ok.any()):
+                raise InputDataError("SituationBank: no situation left in the bank is true")
+            out.append(order[ok.to(torch.uint8).argmax()])
         return out[0] if self.runs is None else torch.stack(out)
 
     def commit(self, offer: Offer, label: Tensor | None) -> None:
@@ -198,14 +241,23 @@ class SituationBank:
     def reference(self, generator: Generators, needed: bool = True) -> Tensor:
         """Default references: the first ``references`` of a seeded permutation, ``batch x K x d``.
 
-        Drawn for every strategy (``needed`` is ignored), so that a run's generator is in the
-        same state after its references whatever its strategy.
+        A permutation of ``reference_pool`` if one was given, else of the bank; drawn from the
+        bank with ``reference_draw="held_out"`` they leave it (as if asked about). Drawn for
+        every strategy (``needed`` is ignored), so that a run's generator and its bank are in
+        the same state after its references whatever its strategy. Each call draws (and
+        holds out) a new set.
         """
-        k = min(self.references, len(self))
-        rows = [
-            self.X[torch.randperm(len(self), generator=g)[:k].to(self.X.device)]
+        pool = self.X if self.reference_pool is None else self.reference_pool
+        k = min(self.references, len(pool))
+        picks = [
+            torch.randperm(len(pool), generator=g)[:k].to(pool.device)
             for g in _per_run(generator, self.runs)
         ]
+        if self.reference_pool is None and self.reference_draw == "held_out":
+            avail = self.available.reshape(-1, len(self))
+            for r, pick in enumerate(picks):
+                avail[r, pick.to(avail.device)] = False
+        rows = [pool[pick] for pick in picks]
         return rows[0] if self.runs is None else torch.stack(rows)
 
     def exhausted(self) -> bool:

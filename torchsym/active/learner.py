@@ -6,7 +6,10 @@ acquisition function and realises the best one (as it is from a bank; built and 
 robot); the teacher labels ``proposal.situation``; :meth:`~Learner.tell` adds the label with the
 proposal's features and refits the classifier (:meth:`~Learner.skip` passes). The constructor
 calls no teacher and fits nothing: the first positive example is a ``tell`` of a situation
-shown as it is (:meth:`~Learner.show`), e.g. the first one :func:`first_positive` finds.
+shown as it is (:meth:`~Learner.show`), e.g. the first one :func:`first_positive` finds
+(``start="positive"``, the paper's setting). With ``start="none"`` the first :meth:`~Learner.ask`
+comes before any label: the criterion scores the classifier's prior
+(:class:`~torchsym.models.prior.PriorPosterior`, prior-only scores).
 
 With a source of ``R`` runs (``SituationBank(..., runs=R)``) the same learner runs ``R``
 independent learners at once: one batched classifier (``batch_shape = (R,)``), one batched
@@ -24,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
+from typing import Literal
 
 import torch
 from torch import Tensor
@@ -34,15 +38,21 @@ from torchsym.active.base import CandidateSource, Generators, Offer, Proposal, Q
 from torchsym.errors import InputDataError, NotFittedError, ProtocolError, TorchsymError
 from torchsym.models import LatentPosterior
 from torchsym.models.gp_classifier import GPSymbolClassifier
+from torchsym.models.prior import PriorPosterior
 from torchsym.symbols.features import Situation
 from torchsym.symbols.symbol import Symbol
 
-__all__ = ["Learner", "NoPositiveError", "classification_rate", "first_positive"]
+__all__ = ["Learner", "NoPositiveError", "Start", "classification_rate", "first_positive"]
 
 logger = logging.getLogger(__name__)
 
 StrategyLike = Strategy | Callable[[LatentPosterior], AcquisitionFunction]
 """A strategy's name, or ``model -> AcquisitionFunction``."""
+
+Start = Literal["positive", "none"]
+"""How a learner starts: ``"positive"`` (the paper's: a first example shown and told, e.g. by
+:func:`first_positive`, before the first :meth:`Learner.ask`) or ``"none"`` (the first question
+is asked with no label at all, scored on the prior)."""
 
 
 class NoPositiveError(TorchsymError, ValueError):
@@ -78,11 +88,14 @@ class Learner:
             ``batch x K x d``; default: the source's (:meth:`CandidateSource.reference`).
         method: The ``GlobalEntropyReduction`` method (``"closed_form"``, ``"adf"``,
             ``"refit"``).
+        start: ``"positive"`` (default): :meth:`ask` needs a first label (:meth:`show` and
+            :meth:`tell` one, e.g. :func:`first_positive`); ``"none"``: :meth:`ask` may come
+            first, scored on the classifier's prior (``"refit"`` cannot score it).
 
     Raises:
         UnknownStrategyError: For an unknown strategy name.
-        InputDataError: For seeds that do not match the source's runs, or ``"global"``
-            without references.
+        InputDataError: For seeds that do not match the source's runs, ``"global"``
+            without references, or an unknown ``start``.
     """
 
     def __init__(
@@ -94,7 +107,11 @@ class Learner:
         seed: int | Sequence[int] = 0,
         reference: Sequence[Situation] | Tensor | None = None,
         method: Method = "closed_form",
+        start: Start = "positive",
     ) -> None:
+        if start not in ("positive", "none"):
+            raise InputDataError(f"Learner: start must be 'positive' or 'none', got {start!r}")
+        self.start: Start = start
         if isinstance(strategy, str):
             strategy = check_strategy(strategy)
         self.symbol = symbol
@@ -162,12 +179,19 @@ class Learner:
         """The proposal asked and not answered yet, if any."""
         return self._pending
 
+    @property
+    def latent(self) -> GPSymbolClassifier | PriorPosterior:
+        """What the criteria score: the classifier, or its prior before the first label."""
+        if self._y:
+            return self.model
+        return PriorPosterior.of(self.model, self.batch_shape)
+
     def acquisition(self) -> AcquisitionFunction:
-        """The acquisition function of the strategy on the current model."""
+        """The acquisition function of the strategy on the current model (:attr:`latent`)."""
         s = self.strategy
         if callable(s):
-            return s(self.model)
-        return make_acquisition(s, self.model, self.X_ref, self.generator, self.method)
+            return s(self.latent)
+        return make_acquisition(s, self.latent, self.X_ref, self.generator, self.method)
 
     # --------------------------------------------------------------------- the loop
     def _propose(self, offer: Offer, score: Tensor) -> Proposal:
@@ -197,11 +221,12 @@ class Learner:
 
         Raises:
             ProtocolError: If the last proposal has not been answered.
-            NotFittedError: Before the first label (:meth:`show` a first example).
+            NotFittedError: Before the first label (:meth:`show` a first example), unless the
+                learner starts with none (``start="none"``).
             PoolExhaustedError: If the source has nothing left.
         """
         self._check_free("ask")
-        if not self._y:
+        if not self._y and self.start == "positive":
             raise NotFittedError(
                 "Learner.ask(): no label yet; tell a first example (Learner.show, first_positive)"
             )
