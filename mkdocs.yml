@@ -90,6 +90,7 @@ nav:
       - experiments.md
       - Global vs local: results/global-vs-local.md
       - Cold start: results/cold-start.md
+      - Questions per build: results/questions-per-build/table.md
   - Performance: performance.md
   - Reliability: reliability.md
   - Examples:

@@ -14,6 +14,9 @@ situations, ``batch x N x d`` in, ``batch x N`` out, and ask about the best.
   reduction of the integrated entropy over ``K`` references (eqs. 2-3), in closed form the mean
   mutual information ``mean_r I(y_c; y_r | D)`` of the probit labels of jointly Gaussian
   latents (derivation in that module's docstring), or by ADF or brute-force refits.
+* :mod:`~torchsym.acquisition.joint`: the joint information gain of a set of questions about
+  one scene (:func:`joint_gain`) and its greedy choice (:func:`greedy_question_set`), for
+  several questions per build.
 * :mod:`~torchsym.acquisition.bvn`: the bivariate normal CDF and its dependence term
   ``Phi2 - Phi Phi`` (Genz 2004), batched in torch.
 
@@ -31,6 +34,14 @@ from torchsym.acquisition.entropy import (
     local_entropy,
     probit_mutual_information,
 )
+from torchsym.acquisition.joint import (
+    QuestionMoments,
+    QuestionSet,
+    greedy_question_set,
+    individual_question_set,
+    joint_gain,
+    question_moments,
+)
 from torchsym.acquisition.random import RandomScore, random_score
 from torchsym.acquisition.registry import STRATEGIES, Strategy, check_strategy, make_acquisition
 
@@ -40,6 +51,8 @@ __all__ = [
     "GlobalEntropyReduction",
     "LocalEntropy",
     "Method",
+    "QuestionMoments",
+    "QuestionSet",
     "RandomScore",
     "Strategy",
     "binary_entropy",
@@ -47,8 +60,12 @@ __all__ = [
     "check_inputs",
     "check_strategy",
     "global_entropy_reduction",
+    "greedy_question_set",
+    "individual_question_set",
+    "joint_gain",
     "local_entropy",
     "make_acquisition",
     "probit_mutual_information",
+    "question_moments",
     "random_score",
 ]

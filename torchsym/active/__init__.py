@@ -8,6 +8,8 @@ Implementations:
 
 - :class:`Learner` (:mod:`~torchsym.active.learner`): ``ask() -> Proposal``,
   ``tell(proposal, label) -> Query``, ``skip(proposal)``; one run or a batch of ``R``.
+- :class:`QuestionsPerBuild` (:mod:`~torchsym.active.questions`): several questions per built
+  scene, the scene chosen by the joint gain of the set it offers.
 - :class:`SituationBank` (:mod:`~torchsym.active.bank`): the simulated bank of situations.
 - :class:`RobotSource` (:mod:`~torchsym.active.robot`): the robot draws re-arrangements of the
   objects on its table, builds the chosen one and senses it.
@@ -27,12 +29,19 @@ from torchsym.active.base import (
     Teacher,
 )
 from torchsym.active.learner import Learner, NoPositiveError, classification_rate, first_positive
+from torchsym.active.questions import (
+    BuildChoice,
+    QuestionsPerBuild,
+    SceneQuestions,
+    scene_questions,
+)
 from torchsym.active.robot import ReplayMismatchError, RobotSource, robot_references
 from torchsym.active.setup import LearningSetup, learning_setup
 from torchsym.active.teachers import NoisyTeacher, OracleTeacher
 
 __all__ = [
     "Build",
+    "BuildChoice",
     "CandidateSource",
     "Generators",
     "Learner",
@@ -43,12 +52,15 @@ __all__ = [
     "OracleTeacher",
     "Proposal",
     "Query",
+    "QuestionsPerBuild",
     "ReplayMismatchError",
     "RobotSource",
+    "SceneQuestions",
     "SituationBank",
     "Teacher",
     "classification_rate",
     "first_positive",
     "learning_setup",
     "robot_references",
+    "scene_questions",
 ]

@@ -288,6 +288,38 @@ class Learner:
         logger.info("label %d: %s -> %s", len(self.history), proposal.index.tolist(), lab.tolist())
         return rec
 
+    def tell_many(self, features: Tensor, labels: Tensor) -> None:
+        """Add several answers about one built scene at once and refit once.
+
+        The questions of :class:`~torchsym.active.questions.QuestionsPerBuild`: groundings
+        of the scene as it stands, not proposals of the source (the source is not told).
+
+        Args:
+            features: The questions' features, ``batch x q x d``.
+            labels: The teacher's answers, ``batch x q`` (bool or {0, 1}).
+
+        Raises:
+            ProtocolError: If a proposal is waiting for its answer.
+            InputDataError: For shapes that do not match the learner's batch.
+        """
+        self._check_free("tell_many")
+        lab = torch.as_tensor(labels).to(torch.bool)
+        if features.dim() != len(self.batch_shape) + 2 or lab.shape != features.shape[:-1]:
+            raise InputDataError(
+                f"Learner.tell_many: features {tuple(features.shape)} and labels "
+                f"{tuple(lab.shape)} are not batch x q x d and batch x q "
+                f"(batch {tuple(self.batch_shape)})"
+            )
+        if lab.shape[-1] == 0:
+            return
+        y = lab.to(dtype=features.dtype, device=features.device)
+        xs = list(features.unbind(-2))
+        ys = list(y.unbind(-1))
+        self.model.fit(torch.stack([*self._X, *xs], dim=-2), torch.stack([*self._y, *ys], dim=-1))
+        self._X.extend(xs)
+        self._y.extend(ys)
+        logger.info("labels %d: %d answers about one scene", len(self._y), len(ys))
+
     def skip(self, proposal: Proposal) -> None:
         """The teacher passed: nothing is learned (the source still takes the situation).
 

@@ -7,6 +7,7 @@
                       # also on.learned.queries.jsonl, on.learned.png
                       [--teacher-noise P] [--label-noise EPS|learn]   # a teacher who errs
                       [--stop-when-gain-below G]   # stop when no question is worth asking
+                      [--questions-per-build Q|all]   # several questions per chosen scene
     torchsym experiment [--symbols upright,on,close] [--runs 1000] [--queries 20] -o DIR
                         [--overwrite | --resume] [--block-runs N]
                         [--executor local [--workers N] | --executor ray [--address auto]]
@@ -37,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     from torchsym import __version__
     from torchsym.acquisition import STRATEGIES
     from torchsym.cli.experiments import add_executor_options
+    from torchsym.cli.learn import questions_per_build
     from torchsym.seeds import CALIBRATION_SEED
     from torchsym.symbols.registry import SYMBOLS
 
@@ -96,6 +98,11 @@ def _parser() -> argparse.ArgumentParser:
         "--stop-when-gain-below", type=_gain, default=None, metavar="G",
         help="stop once the best next question would gain less than G; prints the learner's "
         "estimate of its own test rate after each answer",
+    )  # fmt: skip
+    lp.add_argument(
+        "--questions-per-build", type=questions_per_build, default=1, metavar="Q",
+        help="ask up to Q questions (an integer or 'all') about each chosen scene, the set "
+        "chosen by its joint gain (global only); each query is then a build",
     )  # fmt: skip
     _add_threads(lp)
     ep = sub.add_parser("experiment", help="the paper's experiment 1: curves.csv and fig2.png")

@@ -4,6 +4,14 @@ The command line only (:mod:`torchsym.cli` parses; this runs and prints): the le
 is :class:`~torchsym.active.Learner`. Outputs beside the symbol (``SYMBOL.learned.pt``): the
 queried scenes (``.queries.jsonl``, a line per answer as it arrives) and the rate curve
 (``.png``).
+
+With ``questions_per_build`` (``--questions-per-build Q``, an integer ``>= 1`` or ``all``;
+:func:`questions_per_build` is its argparse type) other than 1, each of the ``--queries``
+rounds is a build: the scenes of :data:`QUESTION_SCENES` bank situations are the candidates
+(each with 2-5 objects, the bank's own scenes), the one with the best greedy question set by
+joint gain is chosen and the teacher answers up to ``Q`` questions about it, every grounding
+of the symbol in the scene being a question (:class:`~torchsym.active.QuestionsPerBuild`).
+Each answer is a line of ``.queries.jsonl`` with its ``build``.
 """
 
 from __future__ import annotations
@@ -19,10 +27,10 @@ from typing import IO, TYPE_CHECKING
 if TYPE_CHECKING:
     from tqdm import tqdm
 
-    from torchsym.active import Query, Teacher
+    from torchsym.active import LearningSetup, Query, Teacher
     from torchsym.symbols import Symbol
 
-__all__ = ["run_learn"]
+__all__ = ["QUESTION_SCENES", "questions_per_build", "run_learn"]
 
 
 _NAMES = "b box, s ball, c cylinder, t tray, numbered within their scene (b1, b2: its boxes)"
@@ -78,6 +86,8 @@ def run_learn(a: argparse.Namespace) -> int:
         if a.robot:
             print(f"legend: {_NAMES}; each question is about the scene the robot built; {rate_of}")
             _learn_with_robot(a, symbol, teacher, log)
+        elif _questions_per_build(a) != 1:
+            _learn_questions_per_build(a, setup, teacher, log)
         else:
             bank = SituationBank(symbol.features(setup.pool), setup.pool, candidates=a.candidates)
             learner = Learner(symbol, a.strategy, bank, seed=a.seed, reference=setup.reference)
@@ -117,6 +127,98 @@ def run_learn(a: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+QUESTION_SCENES = 20
+"""Candidate scenes per build with ``--questions-per-build`` (each offers all its groundings)."""
+
+
+def questions_per_build(text: str) -> int | str:
+    """An argparse type for ``--questions-per-build``: an integer ``>= 1`` or ``all``.
+
+    Raises:
+        argparse.ArgumentTypeError: For anything else (one line).
+    """
+    if text == "all":
+        return "all"
+    try:
+        q = int(text)
+    except ValueError:
+        q = 0
+    if q < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1 or 'all', got {text!r}")
+    return q
+
+
+def _questions_per_build(a: argparse.Namespace) -> int | str:
+    """The namespace's ``questions_per_build`` (1 where the parser has no such option)."""
+    return getattr(a, "questions_per_build", 1)
+
+
+def _learn_questions_per_build(
+    a: argparse.Namespace, setup: LearningSetup, teacher: Teacher, log: _QueryLog
+) -> None:
+    """``--questions-per-build Q``: each of ``--queries`` builds asks up to ``Q`` questions.
+
+    Per build :data:`QUESTION_SCENES` scenes of the bank (at most ``--candidates``) are the
+    candidates; each offers every grounding of the symbol in it (its objects' ordered pairs,
+    or its objects); the scene whose greedy question set has the largest joint gain is chosen
+    and the teacher answers the set (:class:`~torchsym.active.questions.QuestionsPerBuild`,
+    the ``m = 1`` terms by ADF branches for speed). Only ``--strategy global`` scores sets.
+    """
+    import torch
+
+    from torchsym.active import Learner, Offer, Proposal, Query, SituationBank, first_positive
+    from torchsym.active.questions import (
+        QuestionsPerBuild,
+        parse_questions_per_build,
+        scene_questions,
+    )
+    from torchsym.errors import InputDataError
+
+    if a.strategy != "global":
+        raise InputDataError("--questions-per-build: question sets are scored by --strategy global")
+    symbol = setup.symbol
+    n_scenes = min(a.candidates, QUESTION_SCENES)
+    bank = SituationBank(symbol.features(setup.pool), setup.pool, candidates=n_scenes)
+    learner = Learner(symbol, "global", bank, seed=a.seed, reference=setup.reference)
+    q = parse_questions_per_build(_questions_per_build(a))
+    print(
+        f"legend: {_NAMES}; build N: scene N of the {len(setup.pool)} in the bank (0-based), "
+        f"up to {'all' if q is None else q} questions about it, chosen by their joint gain; "
+        f"belief: the learner's P(yes) before the answers"
+    )
+    _stage("fitting the classifier to a first example (the bank in a seeded order until a yes)")
+    first = first_positive(learner, teacher)
+    log.record(
+        first,
+        f"{_atom(a.symbol, first.situation)} in scene {int(first.index)} (initial example)",
+        scene=int(first.index),
+    )
+    qpb = QuestionsPerBuild(learner, q, "joint", exact=False)
+    for b in range(a.queries):
+        _, index = bank.draw(learner.generator)
+        idx = index.tolist()
+        cands = [scene_questions(symbol, setup.pool[i].scene) for i in idx]
+        choice = qpb.ask(cands)
+        scene_i = idx[choice.scene]
+        cand = cands[choice.scene]
+        X = cand.features[list(choice.questions)]
+        belief = symbol.classifier.predict_proba(X.to(learner.model.train_X))
+        labels = [teacher.label(cand.situation(j)) for j in choice.questions]
+        qpb.tell(cands, choice, torch.tensor(labels))
+        bank.commit(bank.offer(scene_i), None)  # the built scene leaves the bank
+        for k, j in enumerate(choice.questions):
+            offer = Offer(index=torch.tensor(scene_i), situation=cand.situation(j), features=X[k])
+            prop = Proposal(number=b, offer=offer, score=choice.gains[k], belief=belief[k])
+            log.record(
+                Query(proposal=prop, label=torch.tensor(labels[k])),
+                f"build {b + 1}: {_atom(a.symbol, cand.situation(j))} in scene {scene_i}",
+                f"  belief {float(belief[k]):.2f}  gain {float(choice.gains[k]):.4f}",
+                scene=scene_i,
+                build=b + 1,
+                gain=round(float(choice.gains[k]), 6),
+            )
 
 
 def _learn_outputs(out: str) -> tuple[str, str, str]:
@@ -195,7 +297,13 @@ class _QueryLog:
             asked["flipped"] = self.flipped[-1]
             tail += " (flipped)" if self.flipped[-1] else ""
         answer = f" -> {'yes' if label else 'no '}{tail}" if q else ""
-        print(f"query {q:2d}/{self.a.queries}: {head}{answer}  test rate {rate:.3f}", flush=True)
+        # with several questions per build the answers outnumber the --queries builds
+        count = (
+            f"query {q:2d}/{self.a.queries}"
+            if _questions_per_build(self.a) == 1
+            else f"answer {q:2d}"
+        )
+        print(f"{count}: {head}{answer}  test rate {rate:.3f}", flush=True)
         situation = rec.situation
         if situation is None or self._file is None:
             from torchsym.errors import ProtocolError
