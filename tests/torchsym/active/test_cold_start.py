@@ -5,6 +5,7 @@ import math
 import pytest
 import torch
 
+from tests.torchsym.active.lockstep import assert_lockstep
 from torchsym.active import Learner, SituationBank, classification_rate
 from torchsym.errors import InputDataError, NotFittedError
 from torchsym.symbols import symbol_data, symbol_spec
@@ -113,15 +114,7 @@ def test_a_batch_cold_start_makes_the_choices_of_single_cold_learners(close_data
         )
         for s in seeds
     ]
-    for _ in range(3):
-        p = batched.ask()
-        batched.tell(p, close_data.y_bank[p.index])
-        chosen = []
-        for s in singles:
-            q = s.ask()
-            s.tell(q, close_data.y_bank[q.index])
-            chosen.append(int(q.index))
-        assert p.index.tolist() == chosen
+    assert_lockstep(batched, singles, close_data.y_bank, 3)
 
 
 def test_the_papers_start_still_needs_a_first_label_and_start_is_checked(close_data):

@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from tests.torchsym.active.lockstep import assert_lockstep
 from torchsym.active import (
     Learner,
     NoPositiveError,
@@ -48,15 +49,7 @@ def test_a_batch_of_runs_makes_the_choices_of_single_learners_with_the_same_seed
     batched.tell(batched.show(bank.offer(first)), close_data.y_bank[first])
     singles = [_single(close_data, strategy, seed + r) for r in range(runs)]
     assert first.tolist() == [int(s.history[0].index) for s in singles]
-    for _ in range(queries):
-        p = batched.ask()
-        batched.tell(p, close_data.y_bank[p.index])
-        chosen = []
-        for s in singles:
-            q = s.ask()
-            s.tell(q, close_data.y_bank[q.index])
-            chosen.append(int(q.index))
-        assert p.index.tolist() == chosen
+    assert_lockstep(batched, singles, close_data.y_bank, queries)
     rates = classification_rate(batched.model, close_data.X_test, close_data.y_test)
     single_rates = torch.stack(
         [classification_rate(s.model, close_data.X_test, close_data.y_test) for s in singles]
