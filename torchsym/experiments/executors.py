@@ -9,8 +9,10 @@ failing instead of stopping the others. Each unit runs with
 - :class:`LocalExecutor`: ``workers=1`` runs the units one after the other in this process;
   ``workers=N`` in a pool of ``N`` processes (started with ``spawn``: torch's threads do not
   survive a ``fork``), each unit with at most its share of the cores as threads. A unit is
-  tried at most ``1 + retries`` times (one retry by default); a worker that dies (a segfault,
-  the OOM killer) breaks the pool, which is made anew and its running units are tried again.
+  tried at most ``1 + retries`` times (one retry by default). A worker that dies (a segfault,
+  the OOM killer) breaks the pool, which is made anew; the units that were running in it are
+  then run one at a time, so that only the one whose own worker dies is charged a try and
+  the others finish.
 - :class:`RayExecutor` (the ``torchsym[ray]`` extra, Ray 2.x): one Ray task per unit with
   ``num_cpus=unit.cpus``, ``max_retries`` for dead workers and raised errors alike; it
   connects to ``address`` (``auto``: a running cluster, ``ray://HOST:PORT``: a remote one) or
@@ -168,58 +170,78 @@ class LocalExecutor:
         self, fn: UnitFunction, units: Sequence[Unit], started: Started | None
     ) -> Iterator[UnitOutcome]:
         queue = list(reversed(units))  # pop() from the end: the units' order
-        tries: dict[str, int] = {}
+        suspects: list[Unit] = []  # in flight when a pool broke: each runs alone next
+        runs: dict[str, int] = {}  # times started
+        charged: dict[str, int] = {}  # tries it failed on its own (the retry budget)
         running: dict[cf.Future, Unit] = {}
         pool = self._new_pool()
         try:
-            while queue or running:
-                while queue and len(running) < self.workers:  # in flight: what runs
-                    unit = queue.pop()
-                    tries[unit.key] = tries.get(unit.key, 0) + 1
+            while queue or suspects or running:
+                for unit in self._next(queue, suspects, len(running)):
+                    runs[unit.key] = runs.get(unit.key, 0) + 1
                     threads = min(unit.cpus, self._share)
                     running[pool.submit(run_unit, fn, unit.params, threads)] = unit
-                    if started is not None and tries[unit.key] == 1:
+                    if started is not None and runs[unit.key] == 1:
                         started(unit.key)
+                alone = len(running) == 1
                 finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-                broken = False
+                broken: list[Unit] = []
                 for fut in finished:
                     unit = running.pop(fut)
                     try:
                         payload, seconds, worker = fut.result()
-                    except cf.process.BrokenProcessPool as e:
-                        broken = True
-                        outcome = self._retry(unit, tries, f"its worker died ({e})", queue)
+                    except cf.process.BrokenProcessPool:
+                        broken.append(unit)
+                        continue
                     except Exception as e:  # reported, not raised
-                        outcome = self._retry(unit, tries, _one_line(e), queue)
+                        outcome = self._retry(unit, runs, charged, _one_line(e), queue)
                     else:
                         outcome = UnitOutcome(
                             key=unit.key,
                             payload=payload,
-                            attempts=tries[unit.key],
+                            attempts=runs[unit.key],
                             seconds=seconds,
                             worker=worker,
                         )
                     if outcome is not None:
                         yield outcome
-                if broken:  # the others in flight died with the pool: try them again
-                    for unit in list(running.values()):
-                        outcome = self._retry(unit, tries, "its pool broke", queue)
-                        if outcome is not None:
-                            yield outcome
-                    running.clear()
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    pool = self._new_pool()
+                if not broken:
+                    continue
+                broken += running.values()  # the pool is gone: so is what ran in it
+                running.clear()
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = self._new_pool()
+                if alone:  # it ran alone: its own worker died
+                    outcome = self._retry(broken[0], runs, charged, "its worker died", suspects)
+                    if outcome is not None:
+                        yield outcome
+                else:  # any of them may have killed the pool: none is charged a try
+                    suspects += broken
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
 
+    def _next(self, queue: list[Unit], suspects: list[Unit], running: int) -> list[Unit]:
+        """The units to start now: a suspect alone in an empty pool, else fill the pool."""
+        if suspects:
+            return [suspects.pop(0)] if running == 0 else []
+        n = min(len(queue), self.workers - running)
+        return [queue.pop() for _ in range(n)]
+
     def _retry(
-        self, unit: Unit, tries: dict[str, int], error: str, queue: list[Unit]
+        self,
+        unit: Unit,
+        runs: dict[str, int],
+        charged: dict[str, int],
+        error: str,
+        queue: list[Unit],
     ) -> UnitOutcome | None:
-        logger.warning("unit %s failed (try %d): %s", unit.key, tries[unit.key], error)
-        if tries[unit.key] <= self.retries:
+        """Charge ``unit`` a failed try: back in ``queue``, or its failure past the retries."""
+        charged[unit.key] = charged.get(unit.key, 0) + 1
+        logger.warning("unit %s failed (try %d): %s", unit.key, charged[unit.key], error)
+        if charged[unit.key] <= self.retries:
             queue.append(unit)  # next to start
             return None
-        return UnitOutcome(key=unit.key, payload=None, error=error, attempts=tries[unit.key])
+        return UnitOutcome(key=unit.key, payload=None, error=error, attempts=runs[unit.key])
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))

@@ -41,7 +41,8 @@ def test_a_pool_worker_killed_mid_unit_is_replaced_and_its_unit_run_again(tmp_pa
                                          "times": 0, "how": "die"}) for i in range(3)]  # fmt: skip
     out = {o.key: o for o in LocalExecutor(workers=2).run(flaky_unit, units)}
     assert out["dies"].ok and out["dies"].payload == {"value": 36}
-    assert attempts(marker) == 2 and out["dies"].attempts == 2
+    # started twice, or three times if it first died beside another unit (not charged then)
+    assert attempts(marker) == out["dies"].attempts in (2, 3)
     assert all(out[f"ok{i}"].payload == {"value": i * i} for i in range(3))
 
 
@@ -50,6 +51,22 @@ def test_a_unit_whose_worker_keeps_dying_is_reported(tmp_path):
                                       "how": "die"})]  # fmt: skip
     (out,) = LocalExecutor(workers=2).run(flaky_unit, units)
     assert not out.ok and "worker died" in out.error and attempts(tmp_path / "m") == 2
+
+
+def test_a_unit_that_kills_its_pool_is_found_and_the_others_are_not_charged(tmp_path):
+    def unit(key, x, times):
+        params = {"x": x, "marker": str(tmp_path / key), "times": times, "how": "die"}
+        return Unit(key=key, params=params)
+
+    units = [unit("ok0", 0, 0), unit("dies", 9, 99), unit("ok1", 1, 0), unit("ok2", 2, 0)]
+    started = []
+    out = {o.key: o for o in LocalExecutor(workers=2).run(flaky_unit, units, started.append)}
+    assert not out["dies"].ok and "worker died" in out["dies"].error
+    # twice charged, alone; once more uncharged if the pool broke while another unit ran in it
+    assert attempts(tmp_path / "dies") == out["dies"].attempts in (2, 3)
+    for i in range(3):  # started again if the pool broke under them, never charged a try
+        assert out[f"ok{i}"].payload == {"value": i * i} and out[f"ok{i}"].attempts in (1, 2)
+    assert sorted(started) == sorted(u.key for u in units)  # each reported started once
 
 
 def test_make_executor_refuses_options_of_the_other_executor():
