@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
+from scenegen.cli import whole_number
+
 if TYPE_CHECKING:
     from torchsym.experiments.executors import Executor
     from torchsym.experiments.sweep import SweepProgress
@@ -35,7 +37,7 @@ def add_executor_options(parser: argparse.ArgumentParser, resumable: str) -> Non
     )
     parser.add_argument(
         "--workers",
-        type=_count,
+        type=whole_number(1),
         default=1,
         help="--executor local: processes running units (default 1: this process)",
     )
@@ -50,12 +52,6 @@ def add_executor_options(parser: argparse.ArgumentParser, resumable: str) -> Non
         action="store_true",
         help=f"continue the run in -o DIR: only the {resumable} its units.jsonl lacks are run",
     )
-
-
-def _count(text: str) -> int:
-    from scenegen.cli import whole_number
-
-    return whole_number(1)(text)
 
 
 class _UnitBar:
