@@ -8,7 +8,6 @@ import hashlib
 import http.client
 import json
 import re
-import threading
 from importlib import resources
 from urllib.parse import urlsplit
 
@@ -24,7 +23,7 @@ from torchsym.teach.assets import (
     static_files,
 )
 from torchsym.teach.questions import object_labels
-from torchsym.teach.web import GLB_TYPE, TeachingServer
+from torchsym.teach.web import GLB_TYPE
 
 VENDOR = "vendor/three/"
 SHIPPED = {
@@ -37,16 +36,6 @@ SHIPPED = {
     "addons/utils/BufferGeometryUtils.js",
     "addons/utils/SkeletonUtils.js",
 }
-
-
-@pytest.fixture(scope="module")
-def bare():
-    """A server without a session (as while it is being prepared): static files only."""
-    server = TeachingServer("127.0.0.1", 0)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    yield server
-    server.shutdown()
-    server.server_close()
 
 
 def _get(server, path, host=None):
@@ -116,8 +105,8 @@ def test_a_foreign_host_gets_neither_model_nor_static_files(served):
         assert "Host" in json.loads(body)["error"]
 
 
-def test_the_static_files_are_the_shipped_three_js_with_javascript_types(bare):
-    server = bare
+def test_the_static_files_are_the_shipped_three_js_with_javascript_types(bare_server):
+    server = bare_server
     assert set(static_files()) == {VENDOR + f for f in SHIPPED}
     for rel in SHIPPED:
         status, ctype, body = _get(server, STATIC_PREFIX + VENDOR + rel)
@@ -157,8 +146,8 @@ def test_the_static_files_are_the_shipped_three_js_with_javascript_types(bare):
         "/static/vendor/three/three.module.js%00.png",
     ],
 )
-def test_no_path_outside_the_shipped_files_is_served(bare, path):
-    server = bare
+def test_no_path_outside_the_shipped_files_is_served(bare_server, path):
+    server = bare_server
     assert static_file(path) is None
     status, ctype, body = _get(server, path)
     assert status == 404 and ctype == "application/json", path

@@ -7,7 +7,6 @@ up, and prints no traceback.
 
 import json
 import socket
-import threading
 from http import HTTPStatus
 
 import pytest
@@ -23,7 +22,6 @@ from torchsym.teach.records import (
     SessionWriter,
     read_session,
 )
-from torchsym.teach.web import TeachingServer
 
 HEADER = SessionHeader(
     symbol="on", features="binary", strategy="global", seed=0, pool=200, candidates=50,
@@ -94,15 +92,6 @@ def test_damaged_session_bytes_read_or_name_file_and_line(tmp_path_factory, vali
     _reads_or_names_the_line(path)
 
 
-@pytest.fixture(scope="module")
-def server():
-    srv = TeachingServer("127.0.0.1", 0)
-    threading.Thread(target=srv.serve_forever, daemon=True).start()
-    yield srv
-    srv.shutdown()
-    srv.server_close()
-
-
 def _exchange(srv, raw: bytes) -> bytes:
     with socket.create_connection(srv.server_address[:2], timeout=10) as s:
         s.sendall(raw)
@@ -146,8 +135,9 @@ HEADER_VALUES = st.one_of(
     ),
 )
 def test_any_request_gets_a_status_line_and_the_server_stays_up(
-    server, capfd, method, path, headers, body
+    bare_server, capfd, method, path, headers, body
 ):
+    server = bare_server
     reply = _exchange(server, _request(server, method, path, headers, body))
     assert reply == b"" or reply.startswith(b"HTTP/1."), reply[:80]
     ok = _exchange(server, _request(server, "GET", "/api/state", {}, b""))
@@ -157,7 +147,7 @@ def test_any_request_gets_a_status_line_and_the_server_stays_up(
 
 @FUZZ
 @given(raw=st.binary(max_size=300))
-def test_random_bytes_get_a_status_line_or_a_close(server, capfd, raw):
-    reply = _exchange(server, raw)
+def test_random_bytes_get_a_status_line_or_a_close(bare_server, capfd, raw):
+    reply = _exchange(bare_server, raw)
     assert reply == b"" or reply.startswith(b"HTTP/"), reply[:80]
     assert "Traceback" not in capfd.readouterr().err
