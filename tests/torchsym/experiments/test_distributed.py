@@ -4,7 +4,6 @@ The Ray tests start one local instance (``ray.init(num_cpus=2)``) and skip where
 not installed (``pip install torchsym[ray]``; CI installs it).
 """
 
-import importlib.util
 import json
 import os
 import signal
@@ -14,13 +13,9 @@ import time
 
 import pytest
 
+from tests.torchsym.experiments.ray_support import needs_ray
 from torchsym.cli import main
 from torchsym.experiments.units import JOURNAL
-
-HAS_RAY = importlib.util.find_spec("ray") is not None
-needs_ray = pytest.mark.skipif(
-    not HAS_RAY, reason="Ray is not installed: pip install torchsym[ray]"
-)
 
 EXP1 = ["experiment", "--symbols", "upright,close", "--runs", "4", "--block-runs", "2",
         "--queries", "3", "--bank", "300", "--test", "300", "--candidates", "30"]  # fmt: skip
@@ -29,15 +24,6 @@ EXP2 = ["experiment", "--robot", "--symbols", "upright", "--strategies", "random
 EXP3 = ["cleanup", "--runs", "2", "--actions", "2", "--queries", "2", "--transitions", "16",
         "--episode", "8", "--pool", "30", "--candidates", "10", "--samples", "64",
         "--horizon", "2"]  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def ray_instance():
-    import ray
-
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
 
 
 def _same_outputs(a, b, names):

@@ -1,20 +1,15 @@
 """The executors against the executor contract (torchsym.testing.units), and worker deaths."""
 
-import importlib.util
 import subprocess
 import sys
 
 import pytest
 
+from tests.torchsym.experiments.ray_support import HAS_RAY, needs_ray
 from torchsym.errors import InputDataError
 from torchsym.experiments.executors import LocalExecutor, RayExecutor, make_executor
 from torchsym.experiments.units import Unit
 from torchsym.testing.units import ExecutorTestCase, attempts, flaky_unit
-
-HAS_RAY = importlib.util.find_spec("ray") is not None
-needs_ray = pytest.mark.skipif(
-    not HAS_RAY, reason="Ray is not installed: pip install torchsym[ray]"
-)
 
 
 class TestInProcess(ExecutorTestCase):
@@ -79,16 +74,6 @@ def test_make_executor_refuses_options_of_the_other_executor():
     if HAS_RAY:
         with pytest.raises(InputDataError, match="--workers is for --executor local"):
             make_executor("ray", workers=2)
-
-
-@pytest.fixture(scope="module")
-def ray_instance():
-    """One local Ray instance with 2 CPUs for this module's Ray tests."""
-    import ray
-
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
 
 
 @needs_ray
